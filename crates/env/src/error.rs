@@ -1,0 +1,113 @@
+//! One error type for everything the environment reads. Every data error names the file, and
+//! where it can, the record and the field, so a user can open the file and fix it.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Where in a data file a problem was found.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Location {
+    pub file: PathBuf,
+    /// The record: an array index, an `instr_id`, a viewpoint id, ...
+    pub record: Option<String>,
+    pub field: Option<String>,
+}
+
+impl fmt::Display for Location {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if let Some(r) = &self.record {
+            write!(f, ", record {r}")?;
+        }
+        if let Some(k) = &self.field {
+            write!(f, ", field `{k}`")?;
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    #[error("cannot read {}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{loc}: {msg}")]
+    Data { loc: Location, msg: String },
+    #[error("{0}")]
+    Invalid(String),
+}
+
+pub type Result<T> = std::result::Result<T, EnvError>;
+
+impl EnvError {
+    pub fn io(path: &Path, source: std::io::Error) -> Self {
+        EnvError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    /// A data error in `file`; refine it with [`EnvError::record`] and [`EnvError::field`].
+    pub fn data(file: &Path, msg: impl Into<String>) -> Self {
+        EnvError::Data {
+            loc: Location {
+                file: file.to_path_buf(),
+                ..Default::default()
+            },
+            msg: msg.into(),
+        }
+    }
+
+    pub fn record(mut self, record: impl fmt::Display) -> Self {
+        if let EnvError::Data { loc, .. } = &mut self {
+            loc.record = Some(record.to_string());
+        }
+        self
+    }
+
+    pub fn field(mut self, field: impl Into<String>) -> Self {
+        if let EnvError::Data { loc, .. } = &mut self {
+            loc.field = Some(field.into());
+        }
+        self
+    }
+}
+
+/// Reads a whole file, naming it on failure.
+pub fn read_file(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|e| EnvError::io(path, e))
+}
+
+/// Parses a JSON file into a generic value; a syntax error or truncation names the file and
+/// the line/column serde reports.
+pub fn read_json(path: &Path) -> Result<serde_json::Value> {
+    let bytes = read_file(path)?;
+    serde_json::from_slice(&bytes).map_err(|e| EnvError::data(path, format!("invalid JSON: {e}")))
+}
+
+/// Parses a JSON array file record by record so that an error names the record index (and
+/// the record's id when `id_of` finds one) rather than only a byte offset.
+pub fn read_json_records<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    id_of: impl Fn(&serde_json::Value) -> Option<String>,
+) -> Result<Vec<T>> {
+    let value = read_json(path)?;
+    let serde_json::Value::Array(items) = value else {
+        return Err(EnvError::data(path, "expected a JSON array of records"));
+    };
+    items
+        .into_iter()
+        .enumerate()
+        .map(|(i, item)| {
+            let name = match id_of(&item) {
+                Some(id) => format!("#{i} ({id})"),
+                None => format!("#{i}"),
+            };
+            serde_json::from_value(item)
+                .map_err(|e| EnvError::data(path, e.to_string()).record(name))
+        })
+        .collect()
+}

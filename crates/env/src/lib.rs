@@ -1,0 +1,31 @@
+//! `me-env`: the navigation environment of Meta-Explore, without any learning.
+//!
+//! Matterport3D navigation graphs ([`graph`], [`paths`]) in the simulator's conventions
+//! ([`geometry`]), R2R / REVERIE / SOON episodes ([`datasets`]), REVERIE object annotations
+//! ([`objects`], [`categories`]), per-view features ([`features`]), a batched environment
+//! ([`batch`]), the built-in synthetic world ([`synth`]), the standard metrics ([`metrics`],
+//! [`score`]), data validation ([`check`]) and learning-free baselines ([`baselines`]).
+
+pub mod baselines;
+pub mod batch;
+pub mod categories;
+pub mod check;
+pub mod datasets;
+pub mod episode;
+pub mod error;
+pub mod features;
+pub mod geometry;
+pub mod graph;
+pub mod io;
+pub mod metrics;
+pub mod objects;
+pub mod paths;
+pub mod score;
+pub mod synth;
+pub mod world;
+
+pub use datasets::DataDir;
+pub use episode::{Dataset, Episode};
+pub use error::{EnvError, Result};
+pub use graph::NavGraph;
+pub use world::World;

@@ -1,0 +1,1 @@
+//! Scene Object Spectrum (Sec. 3.3). Implemented in its own issue.
