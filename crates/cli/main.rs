@@ -1,1 +1,86 @@
-fn main() {}
+//! `meta-explore`: the command-line front end. Thin: parse, load, call the crates, print.
+
+mod bench;
+mod data;
+mod score;
+mod table;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+const ABOUT: &str = "Meta-Explore (CVPR 2023) vision-and-language navigation in pure Rust.
+
+Without --data-dir (or METAEXPLORE_DATA) every command runs on the built-in synthetic world,
+so `meta-explore baseline --agent random --split val_unseen` works on a fresh machine.
+Real data: `scripts/fetch_data.sh DIR` fetches the Matterport3D graphs, R2R and REVERIE;
+then pass `--data-dir DIR`.";
+
+#[derive(Parser)]
+#[command(name = "meta-explore", version, about = ABOUT, long_about = ABOUT)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Where data comes from; shared by every command that reads episodes.
+#[derive(clap::Args, Clone, Debug)]
+pub struct DataArgs {
+    /// Data directory with connectivity/, r2r/, reverie/, matterport/ (see scripts/fetch_data.sh).
+    /// Omit it to use the built-in synthetic world.
+    #[arg(long, env = "METAEXPLORE_DATA", value_name = "DIR")]
+    pub data_dir: Option<PathBuf>,
+    /// Seed of the synthetic world (used only without --data-dir).
+    #[arg(long, default_value_t = 7)]
+    pub synth_seed: u64,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Validate a data directory, or write the synthetic world to disk.
+    Data {
+        #[command(subcommand)]
+        command: data::DataCommand,
+    },
+    /// Score a leaderboard-format predictions file on a split (TL, NE, SR, OSR, SPL, nDTW, SDTW,
+    /// CLS; REVERIE adds RGS/RGSPL, SOON adds FSR/FSPL).
+    ///
+    /// Predictions: [{"instr_id": "4332_0", "trajectory": [[viewpoint, heading, elevation], ...]}].
+    /// Every episode of the split must be predicted exactly once; every step must be a graph edge.
+    Score(score::ScoreArgs),
+    /// Run a learning-free agent (shortest = the expert, random = random walk) and write its
+    /// predictions; prints the scores when the split has goals.
+    Baseline(score::BaselineArgs),
+    /// Benchmarks: `bench env` times loading all graphs + all-pairs shortest paths against
+    /// networkx (R2R's load_nav_graphs) in the same run, and scoring throughput.
+    Bench {
+        #[command(subcommand)]
+        command: bench::BenchCommand,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Data { command } => data::run(command),
+        Command::Score(a) => score::score(a),
+        Command::Baseline(a) => score::baseline(a),
+        Command::Bench { command } => bench::run(command),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// A spinner on stderr for steps that take more than a moment (hidden when not a terminal).
+pub fn spinner(msg: &str) -> indicatif::ProgressBar {
+    let pb = indicatif::ProgressBar::new_spinner();
+    pb.set_style(indicatif::ProgressStyle::with_template("{spinner} {msg} [{elapsed}]").unwrap());
+    pb.set_message(msg.to_string());
+    pb.enable_steady_tick(std::time::Duration::from_millis(120));
+    pb
+}

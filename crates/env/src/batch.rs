@@ -96,6 +96,10 @@ impl BatchEnv {
         self.states.is_empty()
     }
 
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
     pub fn episodes(&self) -> &[Episode] {
         &self.episodes
     }

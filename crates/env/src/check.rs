@@ -20,6 +20,8 @@ pub struct SplitReport {
     pub scans: usize,
     /// Episodes whose goal is hidden (test splits).
     pub without_goal: usize,
+    /// REVERIE episodes whose path ends where the target is not visible.
+    pub path_end_not_visible: usize,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -37,8 +39,11 @@ pub struct CheckReport {
 }
 
 /// Checks one split's episodes: every step an edge, annotated distances equal to the path
-/// length, every goal known.
-pub fn check_episodes(world: &World, eps: &[Episode], problems: &mut Vec<String>) {
+/// length, every goal known. Returns how many REVERIE paths end at a viewpoint from which the
+/// target is not visible (a fact of the published data: v2 paths, v1 BBox files), which is
+/// reported but is not a problem: success is judged by visibility, not by the path's end.
+pub fn check_episodes(world: &World, eps: &[Episode], problems: &mut Vec<String>) -> usize {
+    let mut end_not_visible = 0;
     for e in eps {
         let Ok(g) = world.graph(&e.scan) else {
             problems.push(format!("{}: unknown scan {}", e.instr_id, e.scan));
@@ -77,12 +82,10 @@ pub fn check_episodes(world: &World, eps: &[Episode], problems: &mut Vec<String>
             && !e.goals.iter().any(|v| Some(v) == e.path.last())
             && e.dataset == Dataset::Reverie
         {
-            problems.push(format!(
-                "{}: the path does not end where the target is visible",
-                e.instr_id
-            ));
+            end_not_visible += 1;
         }
     }
+    end_not_visible
 }
 
 /// Loads everything in `dir` and validates it. Hard errors (malformed files) are returned as
@@ -94,7 +97,7 @@ pub fn check_data(dir: &DataDir) -> Result<(World, CheckReport)> {
     for dataset in [Dataset::R2r, Dataset::Reverie, Dataset::Soon] {
         for split in dir.available(dataset) {
             let eps = world.episodes(dir, dataset, split)?;
-            check_episodes(&world, &eps, &mut problems);
+            let path_end_not_visible = check_episodes(&world, &eps, &mut problems);
             let paths: BTreeSet<&str> = eps.iter().map(|e| e.path_id.as_str()).collect();
             let scans: BTreeSet<&str> = eps.iter().map(|e| e.scan.as_str()).collect();
             splits.push(SplitReport {
@@ -104,6 +107,7 @@ pub fn check_data(dir: &DataDir) -> Result<(World, CheckReport)> {
                 paths: paths.len(),
                 scans: scans.len(),
                 without_goal: eps.iter().filter(|e| !e.has_goal()).count(),
+                path_end_not_visible,
             });
         }
     }

@@ -185,9 +185,11 @@ pub fn load_r2r(path: &Path, split: &str) -> Result<Vec<Episode>> {
 
 #[derive(Deserialize)]
 struct ReverieRecord {
-    id: String,
+    id: IdValue,
     scan: String,
-    path_id: IdValue,
+    /// Absent from test records.
+    #[serde(default)]
+    path_id: Option<IdValue>,
     path: Vec<String>,
     #[serde(rename = "objId")]
     obj_id: Option<IdValue>,
@@ -201,7 +203,8 @@ pub fn load_reverie(path: &Path, ann: &Annotations) -> Result<Vec<Episode>> {
     let records: Vec<ReverieRecord> = read_json_records(path, |v| str_field(v, "id"))?;
     let mut out = Vec::new();
     for r in records {
-        check_record(path, &r.id, &r.path, r.heading)?;
+        let id = r.id.text();
+        check_record(path, &id, &r.path, r.heading)?;
         let (goals, target) = match &r.obj_id {
             Some(o) => {
                 let obj = o.text();
@@ -214,10 +217,10 @@ pub fn load_reverie(path: &Path, ann: &Annotations) -> Result<Vec<Episode>> {
         };
         for (j, instr) in r.instructions.iter().enumerate() {
             out.push(Episode {
-                instr_id: format!("{}_{j}", r.id),
+                instr_id: format!("{id}_{j}"),
                 dataset: Dataset::Reverie,
                 scan: r.scan.clone(),
-                path_id: r.path_id.text(),
+                path_id: r.path_id.as_ref().map_or_else(|| id.clone(), IdValue::text),
                 path: r.path.clone(),
                 heading: r.heading,
                 instruction: instr.clone(),

@@ -82,18 +82,56 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>> {
 }
 
 /// Parses a JSON file into a generic value; a syntax error or truncation names the file and
-/// the line/column serde reports.
+/// the line/column serde reports. `NaN` and `Infinity` (which Python's `json` writes but JSON
+/// forbids) are read as `null`, so that the typed parse that follows names the record and
+/// field holding them.
 pub fn read_json(path: &Path) -> Result<serde_json::Value> {
     let bytes = read_file(path)?;
-    serde_json::from_slice(&bytes).map_err(|e| EnvError::data(path, format!("invalid JSON: {e}")))
+    match serde_json::from_slice(&bytes) {
+        Ok(v) => Ok(v),
+        Err(e) => {
+            let text = String::from_utf8_lossy(&bytes);
+            if text.contains("NaN") || text.contains("Infinity") {
+                let fixed = text
+                    .replace("-Infinity", "null")
+                    .replace("Infinity", "null")
+                    .replace("NaN", "null");
+                if let Ok(v) = serde_json::from_str(&fixed) {
+                    return Ok(v);
+                }
+            }
+            Err(EnvError::data(path, format!("invalid JSON: {e}")))
+        }
+    }
 }
 
-/// Parses a JSON array file record by record so that an error names the record index (and
-/// the record's id when `id_of` finds one) rather than only a byte offset.
+/// Deserialises a value, reporting the path of the offending field (`pose[3]`,
+/// `instructions[0]`) on failure.
+pub fn from_value_at<T: serde::de::DeserializeOwned>(
+    value: serde_json::Value,
+) -> std::result::Result<T, (String, String)> {
+    serde_path_to_error::deserialize(value).map_err(|e| {
+        let field = e.path().to_string();
+        let mut msg = e.into_inner().to_string();
+        if msg.contains("null") {
+            msg.push_str(" (NaN, Infinity and null are not numbers here)");
+        }
+        (field, msg)
+    })
+}
+
+/// Parses a JSON array file of records. The fast path parses straight into `T`; when that
+/// fails, the file is parsed again record by record so the error names the record index (and
+/// the record's id when `id_of` finds one) and the field, rather than a byte offset.
 pub fn read_json_records<T: serde::de::DeserializeOwned>(
     path: &Path,
     id_of: impl Fn(&serde_json::Value) -> Option<String>,
 ) -> Result<Vec<T>> {
+    let bytes = read_file(path)?;
+    if let Ok(v) = serde_json::from_slice::<Vec<T>>(&bytes) {
+        return Ok(v);
+    }
+    drop(bytes);
     let value = read_json(path)?;
     let serde_json::Value::Array(items) = value else {
         return Err(EnvError::data(path, "expected a JSON array of records"));
@@ -106,8 +144,14 @@ pub fn read_json_records<T: serde::de::DeserializeOwned>(
                 Some(id) => format!("#{i} ({id})"),
                 None => format!("#{i}"),
             };
-            serde_json::from_value(item)
-                .map_err(|e| EnvError::data(path, e.to_string()).record(name))
+            from_value_at(item).map_err(|(field, msg)| {
+                let err = EnvError::data(path, msg).record(name);
+                if field == "." {
+                    err
+                } else {
+                    err.field(field)
+                }
+            })
         })
         .collect()
 }

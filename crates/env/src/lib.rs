@@ -21,6 +21,7 @@ pub mod metrics;
 pub mod objects;
 pub mod paths;
 pub mod score;
+pub mod source;
 pub mod synth;
 pub mod world;
 

@@ -2,7 +2,7 @@
 //! in the 36 discrete views) and `objpos.json` (3D object centres).
 
 use crate::categories::CategoryMap;
-use crate::error::{read_json, EnvError, Result};
+use crate::error::{from_value_at, read_json, EnvError, Result};
 use crate::geometry::{IMAGE_HEIGHT, IMAGE_WIDTH, VIEWS};
 use rayon::prelude::*;
 use serde::Deserialize;
@@ -68,8 +68,8 @@ pub fn load_bbox_file(
     let inner = value.get(&vp).ok_or_else(|| {
         EnvError::data(path, format!("expected a top-level key for viewpoint {vp}"))
     })?;
-    let map: BTreeMap<String, RawObject> = serde_json::from_value(inner.clone())
-        .map_err(|e| EnvError::data(path, e.to_string()).record(&vp))?;
+    let map: BTreeMap<String, RawObject> = from_value_at(inner.clone())
+        .map_err(|(field, msg)| EnvError::data(path, msg).record(&vp).field(field))?;
     let mut objects = Vec::with_capacity(map.len());
     for (id, raw) in map {
         let err = |msg: String, field: &str| {
@@ -225,8 +225,8 @@ impl Annotations {
 
 /// Reads `objpos.json`: `{scan: {obj_id: [x, y, z]}}`.
 pub fn load_objpos(path: &Path) -> Result<HashMap<String, HashMap<String, [f64; 3]>>> {
-    let raw: HashMap<String, HashMap<String, Vec<f64>>> = serde_json::from_value(read_json(path)?)
-        .map_err(|e| EnvError::data(path, e.to_string()))?;
+    let raw: HashMap<String, HashMap<String, Vec<f64>>> = from_value_at(read_json(path)?)
+        .map_err(|(field, msg)| EnvError::data(path, msg).field(field))?;
     let mut out = HashMap::new();
     for (scan, objs) in raw {
         let mut m = HashMap::new();

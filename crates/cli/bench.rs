@@ -1,0 +1,117 @@
+//! `bench env`: load + all-pairs shortest paths of every scan, against networkx in the same run.
+
+use anyhow::{anyhow, Context, Result};
+use clap::Subcommand;
+use me_env::baselines::{run_baseline, Baseline, RandomWalk};
+use me_env::batch::BatchEnv;
+use me_env::features::FeatureSource;
+use me_env::score::score_split;
+use me_env::world::load_graphs;
+use me_env::{DataDir, Dataset, World};
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Subcommand)]
+pub enum BenchCommand {
+    /// Time loading all connectivity graphs + all-pairs shortest paths (best of --repeat runs)
+    /// against scripts/bench/apsp_networkx.py on the same files, and scoring throughput on
+    /// R2R val_unseen.
+    Env {
+        #[arg(long, env = "METAEXPLORE_DATA", value_name = "DIR")]
+        data_dir: PathBuf,
+        #[arg(long, default_value_t = 5)]
+        repeat: usize,
+        /// Python interpreter for the networkx baseline.
+        #[arg(long, default_value = "python3")]
+        python: String,
+        /// Skip the networkx baseline.
+        #[arg(long)]
+        no_baseline: bool,
+    },
+}
+
+fn script(name: &str) -> PathBuf {
+    let local = Path::new("scripts/bench").join(name);
+    if local.exists() {
+        local
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scripts/bench")
+            .join(name)
+    }
+}
+
+pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
+    let BenchCommand::Env {
+        data_dir,
+        repeat,
+        python,
+        no_baseline,
+    } = cmd;
+    let dir = DataDir::open(&data_dir)?;
+    let scans = dir.scans()?;
+    let mut best = f64::INFINITY;
+    let mut graphs = Default::default();
+    for _ in 0..repeat.max(1) {
+        let t = Instant::now();
+        graphs = load_graphs(&dir, &scans)?;
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    let nodes: usize = graphs.values().map(|g| g.len()).sum();
+    println!(
+        "rust   load + APSP: {:.3} s for {} scans, {nodes} viewpoints ({} threads, best of {repeat})",
+        best,
+        scans.len(),
+        rayon::current_num_threads()
+    );
+    if !no_baseline {
+        let out = Command::new(&python)
+            .arg(script("apsp_networkx.py"))
+            .arg(&data_dir)
+            .output()
+            .with_context(|| {
+                format!("running {python} {}", script("apsp_networkx.py").display())
+            })?;
+        if !out.status.success() {
+            return Err(anyhow!(
+                "the networkx baseline failed (pip install networkx): {}",
+                String::from_utf8_lossy(&out.stderr)
+            ));
+        }
+        let v: serde_json::Value =
+            serde_json::from_slice(&out.stdout).context("networkx baseline output")?;
+        let py = v["seconds"]
+            .as_f64()
+            .ok_or_else(|| anyhow!("networkx baseline printed no seconds"))?;
+        println!("networkx load + APSP: {py:.3} s (all_pairs_dijkstra_path + _path_length, as R2R's load_nav_graphs)");
+        println!("ratio: rust is {:.1}x faster than networkx", py / best);
+    }
+    if dir.episodes(Dataset::R2r, "val_unseen").exists() {
+        let world = Arc::new(World {
+            graphs,
+            ..Default::default()
+        });
+        let eps = world.episodes(&dir, Dataset::R2r, "val_unseen")?;
+        let mut env = BatchEnv::new(
+            world.clone(),
+            FeatureSource::Objects(world.annotations.clone()),
+            eps.clone(),
+        )?;
+        let preds = run_baseline(&mut env, Baseline::Random, RandomWalk::default())?;
+        let reps = 20;
+        let t = Instant::now();
+        for _ in 0..reps {
+            score_split(&world, &eps, &preds, Path::new("<bench>"))?;
+        }
+        let secs = t.elapsed().as_secs_f64() / reps as f64;
+        println!(
+            "scoring R2R val_unseen: {} instructions in {:.4} s = {:.0} instructions/s",
+            eps.len(),
+            secs,
+            eps.len() as f64 / secs
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,92 @@
+//! Helpers shared by the end-to-end tests: run the binary, find the real data, write a small
+//! synthetic data directory.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_meta-explore"));
+    c.env_remove("METAEXPLORE_DATA");
+    c
+}
+
+pub fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("the binary runs")
+}
+
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).to_string()
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+/// Asserts success and returns stdout.
+pub fn ok(args: &[&str]) -> String {
+    let o = run(args);
+    assert!(o.status.success(), "{args:?} failed: {}", stderr(&o));
+    stdout(&o)
+}
+
+/// Asserts a clean failure: exit code 2, no panic, and every `needles` in stderr.
+pub fn fails(args: &[&str], needles: &[&str]) -> String {
+    let o = run(args);
+    let err = stderr(&o);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{args:?} should exit 2; stderr: {err}"
+    );
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: stderr lacks `{n}`: {err}");
+    }
+    err
+}
+
+/// The real data folder from `METAEXPLORE_DATA`, or `None` (the caller skips, saying so).
+pub fn real_data() -> Option<PathBuf> {
+    match std::env::var_os("METAEXPLORE_DATA").map(PathBuf::from) {
+        Some(p) if p.join("connectivity").is_dir() => Some(p),
+        _ => {
+            eprintln!("skipped: METAEXPLORE_DATA is not set to a data folder");
+            None
+        }
+    }
+}
+
+/// Writes a small synthetic data directory with the binary.
+pub fn synth_dir() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().to_str().unwrap();
+    ok(&[
+        "data",
+        "synth",
+        "--out",
+        p,
+        "--train-houses",
+        "3",
+        "--unseen-houses",
+        "2",
+    ]);
+    dir
+}
+
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// `python3 -c "import mods"` succeeds.
+pub fn python_has(mods: &str) -> bool {
+    Command::new("python3")
+        .args(["-c", &format!("import {mods}")])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false)
+}
+
+pub fn json(text: &str) -> serde_json::Value {
+    serde_json::from_str(text).unwrap_or_else(|e| panic!("not JSON ({e}): {text}"))
+}
