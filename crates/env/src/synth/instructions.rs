@@ -85,7 +85,7 @@ pub fn describe(house: &House, path: &[usize], heading: f64, rng: &mut ChaCha8Rn
             .unwrap();
         match nearest_object(house, runs[0].0, &runs[0].1, target) {
             Some(o) if rng.gen_bool(0.6) => parts.push(format!(
-                "{opening} past the {} and {leave} {start_room}",
+                "{opening}, walk past the {} and {leave} {start_room}",
                 spoken(house.objects[o].kind.name)
             )),
             _ => parts.push(format!("{opening} and {leave} {start_room}")),

@@ -1,0 +1,233 @@
+//! SOON loading (both on-disk forms of `bboxes`) and episode scoring on a hand-built graph,
+//! with every expected number computed by hand.
+
+use me_env::datasets::load_soon;
+use me_env::episode::{Dataset, Episode, SuccessRule, Target};
+use me_env::graph::Viewpoint;
+use me_env::score::{score_episode, score_split, Prediction};
+use me_env::{NavGraph, World};
+use serde_json::json;
+use std::sync::Arc;
+
+/// A line n0 - n1 - n2 - n3 - n4 with 2 m edges (north) and a spur n1 - n5 of 3 m (east).
+fn world() -> World {
+    let mut v: Vec<Viewpoint> = (0..5)
+        .map(|i| Viewpoint {
+            id: format!("n{i}"),
+            position: [0.0, 2.0 * i as f64, 0.0],
+            height: 1.5,
+        })
+        .collect();
+    v.push(Viewpoint {
+        id: "n5".into(),
+        position: [3.0, 2.0, 0.0],
+        height: 1.5,
+    });
+    let g = NavGraph::new("line", v, &[(0, 1), (1, 2), (2, 3), (3, 4), (1, 5)]);
+    let mut w = World::default();
+    w.graphs.insert("line".into(), Arc::new(g));
+    w
+}
+
+fn angle(h: f64, e: f64) -> serde_json::Value {
+    json!({"heading": h, "elevation": e})
+}
+
+/// A box around heading `c` spanning [c - 0.15, c + 0.15] and elevation [-0.2, 0.2].
+fn soon_box(c: f64) -> serde_json::Value {
+    json!({
+        "center": angle(c, 0.0),
+        "left_top": angle(c - 0.15, 0.2),
+        "right_top": angle(c + 0.15, 0.2),
+        "left_bottom": angle(c - 0.15, -0.2),
+        "right_bottom": angle(c + 0.15, -0.2),
+    })
+}
+
+fn pred(id: &str, vps: &[&str], obj: Option<(f64, f64)>) -> Prediction {
+    Prediction {
+        instr_id: id.into(),
+        trajectory: vps.iter().map(|v| (v.to_string(), 0.0, 0.0)).collect(),
+        pred_obj_id: None,
+        obj_heading: obj.map(|o| o.0),
+        obj_elevation: obj.map(|o| o.1),
+    }
+}
+
+fn write(dir: &tempfile::TempDir, name: &str, v: serde_json::Value) -> std::path::PathBuf {
+    let p = dir.path().join(name);
+    std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+    p
+}
+
+#[test]
+fn soon_keyed_and_list_forms_load_the_same_goals() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = vec!["n0", "n1", "n2", "n3", "n4"];
+    let keyed = write(
+        &dir,
+        "keyed.json",
+        json!([{
+            "path_id": 7, "scan": "line", "path": path, "heading": 0.0,
+            "instructions": [{"full": "find the lamp"}, "the lamp by the wall"],
+            "bboxes": {"n4": {"target": soon_box(0.5)}, "n3": {"target": soon_box(1.0)}},
+        }]),
+    );
+    let list = write(
+        &dir,
+        "list.json",
+        json!([{
+            "path_id": "7", "scan": "line", "path": path,
+            "instructions": ["find the lamp"],
+            "bboxes": [{"image_id": "n3", "target": soon_box(1.0)},
+                       {"image_id": "n4", "target": soon_box(0.5)}],
+        }]),
+    );
+    let a = load_soon(&keyed).unwrap();
+    let b = load_soon(&list).unwrap();
+    assert_eq!(a.len(), 2);
+    assert_eq!(b.len(), 1);
+    assert_eq!(a[0].instr_id, "7_0");
+    assert_eq!(a[1].instr_id, "7_1");
+    assert_eq!(a[0].instruction, "find the lamp");
+    assert_eq!(a[1].instruction, "the lamp by the wall");
+    assert_eq!(a[0].dataset, Dataset::Soon);
+    assert_eq!(a[0].goals, vec!["n3".to_string(), "n4".to_string()]);
+    assert_eq!(a[0].goals, b[0].goals);
+    assert_eq!(a[0].rule, SuccessRule::Radius);
+    assert!(matches!(&a[0].target, Target::SoonBoxes(m) if m.len() == 2));
+
+    // A list entry without image_id names the file, record and field.
+    let bad = write(
+        &dir,
+        "bad.json",
+        json!([{"path_id": 9, "scan": "line", "path": path, "instructions": ["x"],
+                "bboxes": [{"target": soon_box(0.0)}]}]),
+    );
+    let msg = load_soon(&bad).unwrap_err().to_string();
+    assert!(
+        msg.contains("bad.json") && msg.contains('9') && msg.contains("bboxes"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn soon_found_success_needs_the_object_inside_the_box_at_the_stop() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write(
+        &dir,
+        "soon.json",
+        json!([{
+            "path_id": 1, "scan": "line", "path": ["n0", "n1", "n2", "n3", "n4"],
+            "instructions": ["find the lamp"],
+            // The box at n4 straddles heading 0 (from -0.1 to 0.2 rad).
+            "bboxes": {"n4": {"target": soon_box(0.05)}},
+        }]),
+    );
+    let w = world();
+    let ep = &load_soon(&file).unwrap()[0];
+    let wrapped = 2.0 * std::f64::consts::PI - 0.05; // -0.05 rad: inside across the wrap
+    let full = ["n0", "n1", "n2", "n3", "n4"];
+    let s = score_episode(&w, ep, &pred("1_0", &full, Some((wrapped, 0.1)))).unwrap();
+    assert!(s.success && s.fsr == Some(true));
+    assert!((s.fspl.unwrap() - 1.0).abs() < 1e-12);
+    // Right place, object outside the box (elevation too high, heading too far).
+    for obj in [(0.05, 0.3), (0.5, 0.0)] {
+        let s = score_episode(&w, ep, &pred("1_0", &full, Some(obj))).unwrap();
+        assert!(s.success && s.fsr == Some(false) && s.fspl == Some(0.0));
+    }
+    // Within 3 m of the goal but at n3, which has no box: navigation success, no find.
+    let s = score_episode(&w, ep, &pred("1_0", &full[..4], Some((0.05, 0.0)))).unwrap();
+    assert!(s.success && s.fsr == Some(false));
+    // No object predicted at all.
+    let s = score_episode(&w, ep, &pred("1_0", &full, None)).unwrap();
+    assert_eq!(s.fsr, Some(false));
+}
+
+fn r2r_episode() -> Episode {
+    Episode {
+        instr_id: "5_0".into(),
+        dataset: Dataset::R2r,
+        scan: "line".into(),
+        path_id: "5".into(),
+        path: ["n0", "n1", "n2", "n3", "n4"].map(String::from).to_vec(),
+        heading: 0.0,
+        instruction: "walk north".into(),
+        goals: vec!["n4".into()],
+        target: Target::None,
+        rule: SuccessRule::Radius,
+        distance: None,
+    }
+}
+
+#[test]
+fn r2r_scores_by_hand() {
+    let w = world();
+    let ep = r2r_episode();
+    // Stops 2 m short: success; TL 6, shortest 8 -> SPL = 8 / max(8, 6) = 1.
+    let s = score_episode(&w, &ep, &pred("5_0", &["n0", "n1", "n2", "n3"], None)).unwrap();
+    assert!((s.trajectory_length - 6.0).abs() < 1e-12);
+    assert!((s.nav_error - 2.0).abs() < 1e-12);
+    assert!(s.success && s.oracle_success);
+    assert!((s.spl - 1.0).abs() < 1e-12);
+    assert_eq!(s.steps, 3);
+    // Into the spur and back, then to the goal: TL = 2 + 3 + 3 + 6 = 14 -> SPL = 8 / 14.
+    let detour = ["n0", "n1", "n5", "n1", "n2", "n3", "n4"];
+    let s = score_episode(&w, &ep, &pred("5_0", &detour, None)).unwrap();
+    assert!((s.trajectory_length - 14.0).abs() < 1e-12);
+    assert!((s.spl - 8.0 / 14.0).abs() < 1e-12);
+    // nDTW: only n5 is off the reference, at 3 m from n1 -> DTW = 3,
+    // nDTW = exp(-3 / (5 * 3)).
+    assert!(
+        (s.ndtw - (-3.0f64 / 15.0).exp()).abs() < 1e-12,
+        "{}",
+        s.ndtw
+    );
+    assert!((s.sdtw - s.ndtw).abs() < 1e-12);
+    // Into the spur and stop: NE = 3 + 6 = 9; oracle = 6 (from n1): both fail.
+    let s = score_episode(&w, &ep, &pred("5_0", &["n0", "n1", "n5"], None)).unwrap();
+    assert!((s.nav_error - 9.0).abs() < 1e-12 && (s.oracle_error - 6.0).abs() < 1e-12);
+    assert!(!s.success && !s.oracle_success && s.spl == 0.0 && s.sdtw == 0.0);
+    // Turning in place (repeated viewpoint) is not a step.
+    let s = score_episode(&w, &ep, &pred("5_0", &["n0", "n0", "n1"], None)).unwrap();
+    assert_eq!(s.steps, 1);
+}
+
+#[test]
+fn a_jump_that_is_not_an_edge_names_the_instruction_and_step() {
+    let w = world();
+    let ep = r2r_episode();
+    let msg = score_episode(&w, &ep, &pred("5_0", &["n0", "n1", "n3"], None))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("5_0") && msg.contains("step 2") && msg.contains("n1 -> n3"),
+        "{msg}"
+    );
+    let msg = score_episode(&w, &ep, &pred("5_0", &["n1", "n2"], None))
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("step 0"), "{msg}");
+    let msg = score_episode(&w, &ep, &pred("5_0", &["n0", "zz"], None))
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("zz") && msg.contains("step 1"), "{msg}");
+}
+
+#[test]
+fn split_summary_is_the_mean_in_percent() {
+    let w = world();
+    let mut eps = vec![r2r_episode(), r2r_episode()];
+    eps[1].instr_id = "5_1".into();
+    let preds = vec![
+        pred("5_0", &["n0", "n1", "n2", "n3", "n4"], None),
+        pred("5_1", &["n0", "n1", "n5"], None),
+    ];
+    let (summary, per) = score_split(&w, &eps, &preds, std::path::Path::new("p.json")).unwrap();
+    assert_eq!(per.len(), 2);
+    assert_eq!(summary.episodes, 2);
+    assert!((summary.sr - 50.0).abs() < 1e-9);
+    assert!((summary.spl - 50.0).abs() < 1e-9);
+    assert!((summary.tl - (8.0 + 5.0) / 2.0).abs() < 1e-9);
+    assert!((summary.ne - (0.0 + 9.0) / 2.0).abs() < 1e-9);
+}
