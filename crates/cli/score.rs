@@ -24,6 +24,7 @@ pub struct ScoreArgs {
     /// r2r, reverie or soon.
     #[arg(long, default_value = "r2r", value_parser = parse_dataset)]
     pub dataset: Dataset,
+    /// train, val_seen or val_unseen (test splits have no goals to score against)
     #[arg(long, default_value = "val_unseen")]
     pub split: String,
     /// Leaderboard-format predictions JSON.
@@ -44,8 +45,10 @@ pub struct BaselineArgs {
     /// shortest (follows the expert) or random (R2R's random agent; see --walk, --min-steps).
     #[arg(long)]
     pub agent: String,
+    /// r2r, reverie or soon
     #[arg(long, default_value = "r2r", value_parser = parse_dataset)]
     pub dataset: Dataset,
+    /// train, val_seen, val_unseen or test (a split without goals is written, not scored)
     #[arg(long, default_value = "val_unseen")]
     pub split: String,
     /// Where to write the predictions (leaderboard format).
@@ -54,14 +57,17 @@ pub struct BaselineArgs {
     /// Seed of the random walk.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Fewest moves of the random walk (the stop step is drawn in [min, max])
     #[arg(long, default_value_t = RandomWalk::default().min_steps)]
     pub min_steps: usize,
+    /// Most moves of the random walk (R2R's Random agent makes 5)
     #[arg(long, default_value_t = RandomWalk::default().max_steps)]
     pub max_steps: usize,
     /// Random agent moves: forward (R2R's Random: random heading, forward moves) or uniform
     /// (a uniform random neighbour each move).
     #[arg(long, default_value = "forward")]
     pub walk: String,
+    /// Print the metrics as JSON instead of a table
     #[arg(long)]
     pub json: bool,
 }

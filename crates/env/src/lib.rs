@@ -4,7 +4,8 @@
 //! ([`geometry`]), R2R / REVERIE / SOON episodes ([`datasets`]), REVERIE object annotations
 //! ([`objects`], [`categories`]), per-view features ([`features`]), a batched environment
 //! ([`batch`]), the built-in synthetic world ([`synth`]), the standard metrics ([`metrics`],
-//! [`score`]), data validation ([`check`]) and learning-free baselines ([`baselines`]).
+//! [`score`]), data validation ([`check`]), learning-free baselines ([`baselines`]) and small
+//! hand-checkable graphs for tests ([`fixtures`]).
 
 pub mod baselines;
 pub mod batch;
@@ -14,6 +15,7 @@ pub mod datasets;
 pub mod episode;
 pub mod error;
 pub mod features;
+pub mod fixtures;
 pub mod geometry;
 pub mod graph;
 pub mod io;

@@ -115,23 +115,10 @@ pub fn nds(g: &NavGraph, reference: &[usize], query: &[usize], d_success: f64) -
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::graph::Viewpoint;
 
-    /// A line 0 - 1 - 2 - 3 - 4 with 2 m edges and a spur 1 - 5 of 3 m (east).
+    /// The line n0..n4 (2 m edges) with the 3 m spur n1 - n5.
     fn line() -> NavGraph {
-        let mut v: Vec<Viewpoint> = (0..5)
-            .map(|i| Viewpoint {
-                id: format!("n{i}"),
-                position: [0.0, 2.0 * i as f64, 0.0],
-                height: 1.5,
-            })
-            .collect();
-        v.push(Viewpoint {
-            id: "n5".into(),
-            position: [3.0, 2.0, 0.0],
-            height: 1.5,
-        });
-        NavGraph::new("line", v, &[(0, 1), (1, 2), (2, 3), (3, 4), (1, 5)])
+        crate::fixtures::line_graph()
     }
 
     fn close(a: f64, b: f64) {

@@ -3,29 +3,16 @@
 
 use me_env::datasets::load_soon;
 use me_env::episode::{Dataset, Episode, SuccessRule, Target};
-use me_env::graph::Viewpoint;
+use me_env::fixtures::line_graph;
 use me_env::score::{score_episode, score_split, Prediction};
-use me_env::{NavGraph, World};
+use me_env::World;
 use serde_json::json;
 use std::sync::Arc;
 
-/// A line n0 - n1 - n2 - n3 - n4 with 2 m edges (north) and a spur n1 - n5 of 3 m (east).
+/// The line n0 - n1 - n2 - n3 - n4 (2 m edges, north) with the 3 m spur n1 - n5 (east).
 fn world() -> World {
-    let mut v: Vec<Viewpoint> = (0..5)
-        .map(|i| Viewpoint {
-            id: format!("n{i}"),
-            position: [0.0, 2.0 * i as f64, 0.0],
-            height: 1.5,
-        })
-        .collect();
-    v.push(Viewpoint {
-        id: "n5".into(),
-        position: [3.0, 2.0, 0.0],
-        height: 1.5,
-    });
-    let g = NavGraph::new("line", v, &[(0, 1), (1, 2), (2, 3), (3, 4), (1, 5)]);
     let mut w = World::default();
-    w.graphs.insert("line".into(), Arc::new(g));
+    w.graphs.insert("line".into(), Arc::new(line_graph()));
     w
 }
 

@@ -58,8 +58,11 @@ pub fn hex_id(rng: &mut ChaCha8Rng) -> String {
     format!("{:016x}{:016x}", rng.gen::<u64>(), rng.gen::<u64>())
 }
 
+/// Room cells on the house grid, and doors as pairs of indices into them.
+type Layout = (Vec<(i32, i32)>, Vec<(usize, usize)>);
+
 /// Grows a connected set of cells from the middle; returns the cells and the tree of doors.
-fn layout(rng: &mut ChaCha8Rng, n: usize) -> (Vec<(i32, i32)>, Vec<(usize, usize)>) {
+fn layout(rng: &mut ChaCha8Rng, n: usize) -> Layout {
     let mut cells = vec![(1, 1)];
     let mut doors = Vec::new();
     while cells.len() < n {

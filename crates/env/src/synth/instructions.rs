@@ -127,7 +127,11 @@ pub fn describe(house: &House, path: &[usize], heading: f64, rng: &mut ChaCha8Rn
         Some(o) => parts.push(format!("{stop} {}", spoken(house.objects[o].kind.name))),
         None => parts.push(format!("stop in the {}", house.rooms[goal_room].name())),
     }
-    let mut text = parts.join(rng.gen_bool(0.5).then_some(", then ").unwrap_or(" and "));
+    let mut text = parts.join(if rng.gen_bool(0.5) {
+        ", then "
+    } else {
+        " and "
+    });
     if let Some(c) = text.get(0..1) {
         text = c.to_uppercase() + &text[1..];
     }
