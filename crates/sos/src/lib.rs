@@ -1,1 +1,24 @@
-//! Scene Object Spectrum (Sec. 3.3). Implemented in its own issue.
+//! `me-sos`: the Scene Object Spectrum of Meta-Explore (Sec. 3.3, supplementary 1.2), pinned
+//! in DESIGN.md section 3.
+//!
+//! - [`pano`]: a box in one of the 36 views -> a rectangle of the panorama.
+//! - [`spectrum`]: [`scene_object_spectrum`] — per-category masks, 2D FFT, `(K, eta)` matrix.
+//! - [`reference`]: median box statistics and the reference SOS of an object token.
+//! - [`navigation`]: [`navigation_score`], Eq. (1).
+//! - [`tokens`]: object tokens of an instruction (supplementary 2.2).
+//!
+//! No dependency on the environment or on burn: callers hand in plain boxes and categories.
+//! nDS and nDTW (suppl. Eq. 3) are navigation metrics and live once, in `me-env::metrics`.
+
+pub mod config;
+pub mod navigation;
+pub mod pano;
+pub mod reference;
+pub mod spectrum;
+pub mod tokens;
+
+pub use config::SosConfig;
+pub use navigation::navigation_score;
+pub use reference::{reference_sos, ReferenceKind, SosStats};
+pub use spectrum::{scene_object_spectrum, Skipped, Sos, SosExtractor, ViewBox};
+pub use tokens::{ObjectToken, ObjectVocab, TokenOrder};

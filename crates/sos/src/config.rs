@@ -1,0 +1,98 @@
+//! The knobs of the Scene Object Spectrum (DESIGN.md section 3), as one typed config.
+
+use serde::{Deserialize, Serialize};
+
+/// Number of mpcat40 categories with a spectrum row (indices 1..=40, wall .. misc).
+pub const NUM_CATEGORIES: usize = 40;
+
+/// Full-resolution panorama the paper uses (supplementary 1.2): 2048 x 512 pixels spanning
+/// 360 x 90 degrees.
+pub const PANO_WIDTH: usize = 2048;
+pub const PANO_HEIGHT: usize = 512;
+
+/// SOS configuration (`[sos]` in a run config). Unknown keys are rejected.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SosConfig {
+    /// Full panorama width in pixels (360 degrees of heading).
+    pub pano_width: usize,
+    /// Full panorama height in pixels (elevation -45 .. +45 degrees).
+    pub pano_height: usize,
+    /// The masks are `pano_width / downsample` x `pano_height / downsample` cells.
+    pub downsample: usize,
+    /// Horizontal frequencies kept per category (the columns of the SOS matrix).
+    pub eta: usize,
+    /// mpcat40 indices (1..=40) that get a row, in row order; empty = all 40 in index order.
+    pub categories: Vec<u8>,
+}
+
+impl Default for SosConfig {
+    fn default() -> Self {
+        SosConfig {
+            pano_width: PANO_WIDTH,
+            pano_height: PANO_HEIGHT,
+            downsample: 4,
+            eta: 32,
+            categories: Vec::new(),
+        }
+    }
+}
+
+impl SosConfig {
+    /// Mask width `W` in cells.
+    pub fn width(&self) -> usize {
+        self.pano_width / self.downsample.max(1)
+    }
+
+    /// Mask height `H` in cells.
+    pub fn height(&self) -> usize {
+        self.pano_height / self.downsample.max(1)
+    }
+
+    /// The mpcat40 index of every row, in order.
+    pub fn rows(&self) -> Vec<u8> {
+        if self.categories.is_empty() {
+            (1..=NUM_CATEGORIES as u8).collect()
+        } else {
+            self.categories.clone()
+        }
+    }
+
+    /// Row of an mpcat40 index, if it has one.
+    pub fn row_of(&self, category: u8) -> Option<usize> {
+        if self.categories.is_empty() {
+            (1..=NUM_CATEGORIES as u8)
+                .contains(&category)
+                .then(|| category as usize - 1)
+        } else {
+            self.categories.iter().position(|&c| c == category)
+        }
+    }
+
+    /// Rejects configs no spectrum can be computed with.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.downsample == 0 || self.width() < 2 || self.height() < 1 {
+            return Err(format!(
+                "sos: pano {}x{} / downsample {} leaves no mask",
+                self.pano_width, self.pano_height, self.downsample
+            ));
+        }
+        if self.eta == 0 || self.eta > self.width() {
+            return Err(format!(
+                "sos.eta = {} must be in 1..={} (the mask width)",
+                self.eta,
+                self.width()
+            ));
+        }
+        if let Some(c) = self
+            .categories
+            .iter()
+            .find(|&&c| c == 0 || c as usize > NUM_CATEGORIES)
+        {
+            return Err(format!(
+                "sos.categories: {c} is not an mpcat40 index 1..=40"
+            ));
+        }
+        Ok(())
+    }
+}
