@@ -167,22 +167,24 @@ impl ObjectVocab {
     /// The phrase `ws` (plural last word folded) as an object or a room.
     fn lookup(&self, ws: &[String]) -> (Option<(u8, String)>, bool) {
         let head = ws[..ws.len() - 1].join(" ");
-        let mut room = false;
         for last in singulars(&ws[ws.len() - 1]) {
             let p = if head.is_empty() {
                 last
             } else {
                 format!("{head} {last}")
             };
-            room |= self.rooms.contains(&p);
+            // A room wins over a mapping row of the same words ("bathroom" is misc there).
+            if self.rooms.contains(&p) {
+                return (None, true);
+            }
             if ws.len() == 1 && self.not_objects.contains(&p) {
                 continue;
             }
             if let Some(&k) = self.phrases.get(&p) {
-                return (Some((k, p)), room);
+                return (Some((k, p)), false);
             }
         }
-        (None, room)
+        (None, false)
     }
 
     fn scan(&self, ws: &[String], offset: usize, out: &mut Vec<ObjectToken>) {
