@@ -68,7 +68,7 @@ fn half_hfov() -> f64 {
 
 /// FNV-1a, so that each episode's random stream depends on the seed and its id only, not on
 /// batch order.
-fn id_hash(s: &str) -> u64 {
+pub fn id_hash(s: &str) -> u64 {
     s.bytes().fold(0xcbf29ce484222325u64, |h, b| {
         (h ^ b as u64).wrapping_mul(0x100000001b3)
     })

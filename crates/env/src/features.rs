@@ -45,11 +45,21 @@ pub struct FeatureFile {
     map: memmap2::Mmap,
     /// key -> byte range inside the map.
     index: HashMap<String, (usize, usize)>,
-    dim: usize,
+    /// `(R, D)` of every matrix.
+    shape: (usize, usize),
+    /// The file's string metadata (e.g. the SOS config that produced it).
+    pub metadata: HashMap<String, String>,
 }
 
 impl FeatureFile {
+    /// Opens a `[36, D]` per-view feature file.
     pub fn open(path: &Path) -> Result<Self> {
+        Self::open_shaped(path, Some(VIEWS))
+    }
+
+    /// Opens a file of `[R, D]` matrices, all of one shape; `rows` pins `R` when given (SOS
+    /// caches hold `[K, eta]`).
+    pub fn open_shaped(path: &Path, rows: Option<usize>) -> Result<Self> {
         let file = std::fs::File::open(path).map_err(|e| EnvError::io(path, e))?;
         // SAFETY: the file is opened read-only and not modified while mapped (documented).
         let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| EnvError::io(path, e))?;
@@ -64,30 +74,42 @@ impl FeatureFile {
                 return Err(err(format!("dtype {:?}, expected F32", view.dtype())));
             }
             let shape = view.shape();
-            if shape.len() != 2 || shape[0] != VIEWS {
-                return Err(err(format!("shape {shape:?}, expected [36, D]")));
+            if shape.len() != 2 || rows.is_some_and(|r| shape[0] != r) {
+                let want = rows.map_or("R".to_string(), |r| r.to_string());
+                return Err(err(format!("shape {shape:?}, expected [{want}, D]")));
             }
             match dim {
-                None => dim = Some(shape[1]),
-                Some(d) if d != shape[1] => {
-                    return Err(err(format!("shape {shape:?}, other tensors have D = {d}")))
+                None => dim = Some((shape[0], shape[1])),
+                Some(d) if d != (shape[0], shape[1]) => {
+                    return Err(err(format!("shape {shape:?}, other tensors are {d:?}")))
                 }
                 _ => {}
             }
             let start = view.data().as_ptr() as usize - base;
             index.insert(name.clone(), (start, start + view.data().len()));
         }
-        let dim = dim.ok_or_else(|| EnvError::data(path, "the file holds no tensors"))?;
+        let shape = dim.ok_or_else(|| EnvError::data(path, "the file holds no tensors"))?;
+        let metadata = SafeTensors::read_metadata(&map)
+            .ok()
+            .and_then(|(_, m)| m.metadata().clone())
+            .unwrap_or_default();
         Ok(FeatureFile {
             path: path.to_path_buf(),
             map,
             index,
-            dim,
+            shape,
+            metadata,
         })
     }
 
+    /// `D`, the width of every matrix.
     pub fn dim(&self) -> usize {
-        self.dim
+        self.shape.1
+    }
+
+    /// `(R, D)` of every matrix.
+    pub fn shape(&self) -> (usize, usize) {
+        self.shape
     }
 
     pub fn len(&self) -> usize {
@@ -98,7 +120,7 @@ impl FeatureFile {
         self.index.is_empty()
     }
 
-    /// `[36, D]` row-major features of a viewpoint.
+    /// The `[R, D]` row-major matrix of a viewpoint (`[36, D]` for view features).
     pub fn get(&self, scan: &str, vp: &str) -> Result<Vec<f32>> {
         let key = format!("{scan}_{vp}");
         let &(a, b) = self.index.get(&key).ok_or_else(|| {
@@ -140,20 +162,42 @@ impl FeatureSource {
 /// `data synth`).
 pub fn write_feature_file(path: &Path, features: &[(String, Vec<f32>)]) -> Result<()> {
     let dim = features.first().map_or(0, |f| f.1.len() / VIEWS);
-    let bytes: Vec<(String, Vec<u8>)> = features
+    let tensors: Vec<(String, [usize; 2], &[f32])> = features
         .iter()
-        .map(|(k, v)| (k.clone(), v.iter().flat_map(|x| x.to_le_bytes()).collect()))
+        .map(|(k, v)| (k.clone(), [VIEWS, dim], v.as_slice()))
         .collect();
+    write_tensor_file(path, &tensors, None)
+}
+
+/// Writes named float32 `[R, D]` matrices as a safetensors file, atomically, with optional
+/// string metadata (e.g. the config that produced them).
+pub fn write_tensor_file(
+    path: &Path,
+    tensors: &[(String, [usize; 2], &[f32])],
+    metadata: Option<HashMap<String, String>>,
+) -> Result<()> {
+    let bytes: Vec<(String, [usize; 2], Vec<u8>)> = tensors
+        .iter()
+        .map(|(k, shape, v)| {
+            if v.len() != shape[0] * shape[1] {
+                return Err(EnvError::Invalid(format!(
+                    "tensor {k}: {} values for shape {shape:?}",
+                    v.len()
+                )));
+            }
+            Ok((k.clone(), *shape, v.iter().flat_map(|x| x.to_le_bytes()).collect()))
+        })
+        .collect::<Result<_>>()?;
     let views: Vec<(String, safetensors::tensor::TensorView)> = bytes
         .iter()
-        .map(|(k, b)| {
-            let view = safetensors::tensor::TensorView::new(Dtype::F32, vec![VIEWS, dim], b)
+        .map(|(k, shape, b)| {
+            let view = safetensors::tensor::TensorView::new(Dtype::F32, shape.to_vec(), b)
                 .map_err(|e| EnvError::Invalid(format!("tensor {k}: {e}")))?;
             Ok((k.clone(), view))
         })
         .collect::<Result<_>>()?;
-    let data = safetensors::serialize(views, &None)
-        .map_err(|e| EnvError::Invalid(format!("cannot serialise features: {e}")))?;
+    let data = safetensors::serialize(views, &metadata)
+        .map_err(|e| EnvError::Invalid(format!("cannot serialise tensors: {e}")))?;
     crate::io::write_atomic(path, &data)
 }
 

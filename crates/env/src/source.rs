@@ -50,6 +50,22 @@ impl Loaded {
         }
     }
 
+    /// The training scans: `matterport/scenes_train.txt` of a data directory (all scans of
+    /// `connectivity/` when it is absent), or the synthetic world's training houses.
+    pub fn train_scans(&self) -> Result<Vec<String>> {
+        match &self.source {
+            Source::Dir(d) => {
+                let p = d.scene_split("train");
+                if p.exists() {
+                    crate::datasets::read_lines(&p)
+                } else {
+                    d.scans()
+                }
+            }
+            Source::Synth(s) => Ok(s.train_scans.clone()),
+        }
+    }
+
     /// The episodes of a split.
     pub fn episodes(&self, dataset: Dataset, split: &str) -> Result<Vec<Episode>> {
         match &self.source {

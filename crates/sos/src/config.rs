@@ -1,5 +1,6 @@
 //! The knobs of the Scene Object Spectrum (DESIGN.md section 3), as one typed config.
 
+use crate::reference::ReferenceKind;
 use serde::{Deserialize, Serialize};
 
 /// Number of mpcat40 categories with a spectrum row (indices 1..=40, wall .. misc).
@@ -24,6 +25,24 @@ pub struct SosConfig {
     pub eta: usize,
     /// mpcat40 indices (1..=40) that get a row, in row order; empty = all 40 in index order.
     pub categories: Vec<u8>,
+    /// Where a viewpoint's boxes come from.
+    pub boxes: BoxSource,
+    /// `objpos` boxes: objects within this many metres of the viewpoint.
+    pub objpos_radius: f64,
+    /// How object tokens' reference SOS are made.
+    pub reference: ReferenceKind,
+}
+
+/// Where the boxes of a viewpoint come from (`sos.boxes`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BoxSource {
+    /// REVERIE's `BBox/` annotations: the boxes of the objects visible in each view.
+    #[default]
+    Bbox,
+    /// Every object of `objpos.json` within `objpos_radius`, placed at its direction with its
+    /// category's median size scaled by distance (denser than `BBox/`; ignores occlusion).
+    Objpos,
 }
 
 impl Default for SosConfig {
@@ -34,6 +53,9 @@ impl Default for SosConfig {
             downsample: 4,
             eta: 32,
             categories: Vec::new(),
+            boxes: BoxSource::Bbox,
+            objpos_radius: 5.0,
+            reference: ReferenceKind::Fft,
         }
     }
 }
@@ -92,6 +114,9 @@ impl SosConfig {
             return Err(format!(
                 "sos.categories: {c} is not an mpcat40 index 1..=40"
             ));
+        }
+        if !(self.objpos_radius > 0.0) {
+            return Err(format!("sos.objpos_radius = {} must be > 0", self.objpos_radius));
         }
         Ok(())
     }

@@ -17,7 +17,7 @@ pub mod reference;
 pub mod spectrum;
 pub mod tokens;
 
-pub use config::SosConfig;
+pub use config::{BoxSource, SosConfig};
 pub use navigation::navigation_score;
 pub use reference::{reference_sos, ReferenceKind, SosStats};
 pub use spectrum::{scene_object_spectrum, Skipped, Sos, SosExtractor, ViewBox};

@@ -119,10 +119,11 @@ impl SosStats {
 }
 
 /// How a reference SOS is made.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ReferenceKind {
     /// DESIGN.md 3.5: the SOS of one median-size box (default).
+    #[default]
     Fft,
     /// The paper's closed form `1(k = i) * lambda * sinc(j/2 - eta/4)` with lambda the median
     /// width as a fraction of the panorama.

@@ -13,6 +13,7 @@ fn small() -> SosConfig {
         downsample: 1,
         eta: 8,
         categories: vec![3, 5, 11],
+        ..SosConfig::default()
     }
 }
 

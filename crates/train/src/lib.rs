@@ -1,1 +1,7 @@
-//! The hierarchical agent, DAgger, A2C and evaluation (Sec. 3.2-3.4). Implemented in its own issue.
+//! `me-train`: the Meta-Explore agent and everything that joins the environment, the Scene
+//! Object Spectrum and the model. So far: viewpoint spectra ([`spectra`]) and the navigation
+//! score analysis of the supplementary's Fig. 7 ([`nav_analysis`]).
+
+pub mod nav_analysis;
+pub mod spectra;
+pub mod stats;
