@@ -2,6 +2,7 @@
 
 mod bench;
 mod data;
+mod features;
 mod score;
 mod table;
 
@@ -57,6 +58,12 @@ enum Command {
         #[command(subcommand)]
         command: bench::BenchCommand,
     },
+    /// Precompute features: `features sos` writes the Scene Object Spectrum of every
+    /// annotated viewpoint (Sec. 3.3) to a safetensors file.
+    Features {
+        #[command(subcommand)]
+        command: features::FeaturesCommand,
+    },
 }
 
 fn main() -> ExitCode {
@@ -66,6 +73,7 @@ fn main() -> ExitCode {
         Command::Score(a) => score::score(a),
         Command::Baseline(a) => score::baseline(a),
         Command::Bench { command } => bench::run(command),
+        Command::Features { command } => features::run(command),
     };
     match result {
         Ok(code) => code,

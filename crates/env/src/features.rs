@@ -185,7 +185,11 @@ pub fn write_tensor_file(
                     v.len()
                 )));
             }
-            Ok((k.clone(), *shape, v.iter().flat_map(|x| x.to_le_bytes()).collect()))
+            Ok((
+                k.clone(),
+                *shape,
+                v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            ))
         })
         .collect::<Result<_>>()?;
     let views: Vec<(String, safetensors::tensor::TensorView)> = bytes

@@ -116,7 +116,10 @@ impl SosConfig {
             ));
         }
         if !(self.objpos_radius > 0.0) {
-            return Err(format!("sos.objpos_radius = {} must be > 0", self.objpos_radius));
+            return Err(format!(
+                "sos.objpos_radius = {} must be > 0",
+                self.objpos_radius
+            ));
         }
         Ok(())
     }

@@ -3,5 +3,6 @@
 //! score analysis of the supplementary's Fig. 7 ([`nav_analysis`]).
 
 pub mod nav_analysis;
+pub mod plot;
 pub mod spectra;
 pub mod stats;

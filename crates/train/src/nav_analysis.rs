@@ -83,14 +83,23 @@ pub fn random_walk(g: &NavGraph, start: usize, nodes: usize, rng: &mut ChaCha8Rn
 /// steps off the path and return to the goal by the shortest path (mostly successes), odd
 /// ones wander 1 to 6 random steps and stop (mostly failures). At most `max_nodes` nodes each,
 /// duplicates removed.
-pub fn augment(g: &NavGraph, path: &[usize], cfg: &AugmentConfig, rng: &mut ChaCha8Rng) -> Vec<Vec<usize>> {
+pub fn augment(
+    g: &NavGraph,
+    path: &[usize],
+    cfg: &AugmentConfig,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Vec<usize>> {
     let on_path: HashSet<usize> = path.iter().copied().collect();
     let goal = *path.last().unwrap();
     let mut out = vec![path[..path.len().min(cfg.max_nodes)].to_vec()];
     for a in 0..cfg.per_path {
         let i = rng.gen_range(0..path.len());
         let mut t = path[..=i].to_vec();
-        let steps = if a % 2 == 0 { rng.gen_range(1..=3) } else { rng.gen_range(1..=6) };
+        let steps = if a % 2 == 0 {
+            rng.gen_range(1..=3)
+        } else {
+            rng.gen_range(1..=6)
+        };
         for _ in 0..steps {
             let prev = t.len().checked_sub(2).map(|k| t[k]);
             match random_step(g, *t.last().unwrap(), prev, &on_path, rng) {
@@ -183,7 +192,9 @@ pub fn score_episode(p: &Prepared, cfg: &AugmentConfig, zero: &Sos) -> EpisodeRe
         .iter()
         .filter(|&&n| {
             p.node_sos[n].as_ref().is_some_and(|s| {
-                p.token_rows.iter().any(|&k| s.row(k).iter().any(|&v| v != 0.0))
+                p.token_rows
+                    .iter()
+                    .any(|&k| s.row(k).iter().any(|&v| v != 0.0))
             })
         })
         .count();
@@ -243,7 +254,10 @@ pub fn analyze(
         })
         .collect();
     let seconds = t0.elapsed().as_secs_f64();
-    let points: Vec<Point> = results.iter().flat_map(|r| r.points.iter().copied()).collect();
+    let points: Vec<Point> = results
+        .iter()
+        .flat_map(|r| r.points.iter().copied())
+        .collect();
     let (x, y): (Vec<f64>, Vec<f64>) = points.iter().map(|p| (p.nds, p.s_nav)).unzip();
     let multi: Vec<&Point> = points.iter().filter(|p| p.nodes >= 2).collect();
     let (xm, ym): (Vec<f64>, Vec<f64>) = multi.iter().map(|p| (p.nds, p.s_nav)).unzip();
@@ -255,7 +269,11 @@ pub fn analyze(
                 .filter(|p| p.nds >= lo && (p.nds < hi || (b == 9 && p.nds <= hi)))
                 .map(|p| p.s_nav)
                 .collect();
-            let mean = if ys.is_empty() { f64::NAN } else { ys.iter().sum::<f64>() / ys.len() as f64 };
+            let mean = if ys.is_empty() {
+                f64::NAN
+            } else {
+                ys.iter().sum::<f64>() / ys.len() as f64
+            };
             (lo, hi, ys.len(), mean)
         })
         .collect();
@@ -320,6 +338,60 @@ mod tests {
         let w = random_walk(&g, 0, 5, &mut rng);
         assert_eq!(w.len(), 5);
         assert!(w.windows(2).all(|p| g.is_edge(p[0], p[1])));
-        assert!(w.windows(3).all(|p| p[0] != p[2] || g.neighbors(p[1]).count() == 1));
+        assert!(w
+            .windows(3)
+            .all(|p| p[0] != p[2] || g.neighbors(p[1]).count() == 1));
     }
+}
+
+/// Builds the prepared episodes of a split: object tokens with references (episodes with
+/// fewer than two are counted and left out). Returns (prepared, left out, mean tokens).
+pub fn prepare<'a>(
+    episodes: &'a [Episode],
+    world: &'a me_env::World,
+    spectra: &'a crate::spectra::NodeSpectra,
+    references: &[Option<Sos>],
+    vocab: &me_sos::ObjectVocab,
+    config: &me_sos::SosConfig,
+) -> (Vec<Prepared<'a>>, usize, f64) {
+    let mut out = Vec::new();
+    let (mut skipped, mut tokens) = (0, 0usize);
+    for e in episodes {
+        let (Ok(g), Some(node_sos)) = (world.graph(&e.scan), spectra.get(&e.scan)) else {
+            skipped += 1;
+            continue;
+        };
+        let order = if e.dataset == me_env::Dataset::Soon {
+            me_sos::TokenOrder::ReversedSentences
+        } else {
+            me_sos::TokenOrder::Appearance
+        };
+        let toks = vocab.object_tokens(&e.instruction, order);
+        let mut refs = Vec::new();
+        let mut rows = Vec::new();
+        for t in &toks {
+            if let (Some(Some(r)), Some(row)) = (
+                references.get(t.category as usize),
+                config.row_of(t.category),
+            ) {
+                refs.push(r.clone());
+                rows.push(row);
+            }
+        }
+        tokens += refs.len();
+        let path: Option<Vec<usize>> = e.path.iter().map(|v| g.node(v)).collect();
+        match path {
+            Some(path) if refs.len() >= 2 => out.push(Prepared {
+                episode: e,
+                graph: g,
+                path,
+                node_sos,
+                references: refs,
+                token_rows: rows,
+            }),
+            _ => skipped += 1,
+        }
+    }
+    let mean = tokens as f64 / episodes.len().max(1) as f64;
+    (out, skipped, mean)
 }

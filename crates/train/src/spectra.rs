@@ -106,7 +106,10 @@ impl<'a> SpectrumMaker<'a> {
         let mut out: Vec<(String, String)> = match self.config.boxes {
             BoxSource::Bbox => ann
                 .scans()
-                .flat_map(|s| ann.viewpoints(s).map(move |(v, _)| (s.to_string(), v.to_string())))
+                .flat_map(|s| {
+                    ann.viewpoints(s)
+                        .map(move |(v, _)| (s.to_string(), v.to_string()))
+                })
                 .collect(),
             BoxSource::Objpos => self
                 .world
@@ -123,7 +126,9 @@ impl<'a> SpectrumMaker<'a> {
     /// The SOS of one viewpoint (a zero matrix when nothing is seen from it).
     pub fn spectrum(&self, ex: &mut SosExtractor, scan: &str, vp: &str) -> (Sos, Skipped) {
         match self.config.boxes {
-            BoxSource::Bbox => ex.spectrum(&bbox_view_boxes(self.world.annotations.objects(scan, vp))),
+            BoxSource::Bbox => {
+                ex.spectrum(&bbox_view_boxes(self.world.annotations.objects(scan, vp)))
+            }
             BoxSource::Objpos => {
                 let (rects, skipped) = self.objpos_rects(scan, vp);
                 (ex.from_rects(&rects), skipped)
@@ -160,7 +165,10 @@ impl<'a> SpectrumMaker<'a> {
                 continue;
             };
             let scale = st.median_distance.unwrap_or(d) / d.max(MIN_OBJECT_DISTANCE);
-            let (bw, bh) = (st.median_width * cell * scale, st.median_height * cell * scale);
+            let (bw, bh) = (
+                st.median_width * cell * scale,
+                st.median_height * cell * scale,
+            );
             let dir = sub(pos, here);
             let u = w * heading_of(dir) / TAU;
             let r = h * (0.5 - elevation_of(dir) / FRAC_PI_2);
@@ -202,4 +210,55 @@ impl<'a> SpectrumMaker<'a> {
             .collect();
         (sos, skipped)
     }
+}
+
+/// The object-token vocabulary of a world: every raw name of its category map plus the 40
+/// mpcat40 names (`chest_of_drawers` read as "chest of drawers").
+pub fn object_vocab(world: &World) -> me_sos::ObjectVocab {
+    let names: Vec<(String, u8)> = me_env::categories::MPCAT40
+        .iter()
+        .enumerate()
+        .skip(1)
+        .map(|(i, n)| (n.replace('_', " "), i as u8))
+        .collect();
+    let pairs = world.categories.pairs();
+    me_sos::ObjectVocab::new(
+        pairs
+            .into_iter()
+            .chain(names.iter().map(|(n, k)| (n.as_str(), *k))),
+    )
+}
+
+/// The SOS of every node of each scan (`None` where the source has nothing), indexed like
+/// the scan's graph.
+pub type NodeSpectra = HashMap<String, Vec<Option<Sos>>>;
+
+/// Spectra of every viewpoint of `scans`, in parallel, arranged by graph node.
+pub fn node_spectra(
+    maker: &SpectrumMaker,
+    scans: &[String],
+    tick: impl Fn() + Sync,
+) -> (NodeSpectra, Skipped) {
+    let wanted: std::collections::HashSet<&str> = scans.iter().map(String::as_str).collect();
+    let keys: Vec<(String, String)> = maker
+        .viewpoints()
+        .into_iter()
+        .filter(|(s, _)| wanted.contains(s.as_str()))
+        .collect();
+    let (sos, skipped) = maker.spectra(&keys, tick);
+    let mut out: NodeSpectra = HashMap::new();
+    for ((scan, vp), s) in keys.into_iter().zip(sos) {
+        let Ok(g) = maker.world.graph(&scan) else {
+            continue;
+        };
+        let Some(n) = g.node(&vp) else { continue };
+        let v = out.entry(scan).or_insert_with(|| vec![None; g.len()]);
+        v[n] = Some(s);
+    }
+    for s in scans {
+        if let Ok(g) = maker.world.graph(s) {
+            out.entry(s.clone()).or_insert_with(|| vec![None; g.len()]);
+        }
+    }
+    (out, skipped)
 }
