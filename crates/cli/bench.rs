@@ -30,6 +30,25 @@ pub enum BenchCommand {
         #[arg(long)]
         no_baseline: bool,
     },
+    /// Time the Scene Object Spectrum of every REVERIE BBox viewpoint at the default config
+    /// (all threads), and per viewpoint on one thread against scripts/bench/sos_numpy.py
+    /// (NumPy fft2 on the same masks) over the first --limit viewpoints; then S_nav throughput
+    /// of the Fig. 7 analysis on R2R val_unseen.
+    Sos {
+        #[arg(long, env = "METAEXPLORE_DATA", value_name = "DIR")]
+        data_dir: PathBuf,
+        /// Viewpoints for the one-thread comparison with NumPy.
+        #[arg(long, default_value_t = 1000)]
+        limit: usize,
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+        /// Python interpreter for the NumPy baseline.
+        #[arg(long, default_value = "python3")]
+        python: String,
+        /// Skip the NumPy baseline.
+        #[arg(long)]
+        no_baseline: bool,
+    },
 }
 
 fn script(name: &str) -> PathBuf {
@@ -44,13 +63,45 @@ fn script(name: &str) -> PathBuf {
 }
 
 pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
-    let BenchCommand::Env {
-        data_dir,
-        repeat,
-        python,
-        no_baseline,
-    } = cmd;
-    let dir = DataDir::open(&data_dir)?;
+    match cmd {
+        BenchCommand::Env {
+            data_dir,
+            repeat,
+            python,
+            no_baseline,
+        } => bench_env(&data_dir, repeat, &python, no_baseline),
+        BenchCommand::Sos {
+            data_dir,
+            limit,
+            repeat,
+            python,
+            no_baseline,
+        } => crate::bench_sos::run(&data_dir, limit, repeat, &python, no_baseline),
+    }
+}
+
+/// Runs a baseline script and reads the `seconds` of its JSON output.
+pub fn python_seconds(python: &str, name: &str, args: &[&std::ffi::OsStr]) -> Result<f64> {
+    let out = Command::new(python)
+        .arg(script(name))
+        .args(args)
+        .output()
+        .with_context(|| format!("running {python} {}", script(name).display()))?;
+    if !out.status.success() {
+        return Err(anyhow!(
+            "the baseline {name} failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).with_context(|| format!("{name} output"))?;
+    v["seconds"]
+        .as_f64()
+        .ok_or_else(|| anyhow!("{name} printed no seconds"))
+}
+
+fn bench_env(data_dir: &Path, repeat: usize, python: &str, no_baseline: bool) -> Result<ExitCode> {
+    let dir = DataDir::open(data_dir)?;
     let scans = dir.scans()?;
     let mut best = f64::INFINITY;
     let mut graphs = Default::default();
@@ -67,24 +118,8 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
         rayon::current_num_threads()
     );
     if !no_baseline {
-        let out = Command::new(&python)
-            .arg(script("apsp_networkx.py"))
-            .arg(&data_dir)
-            .output()
-            .with_context(|| {
-                format!("running {python} {}", script("apsp_networkx.py").display())
-            })?;
-        if !out.status.success() {
-            return Err(anyhow!(
-                "the networkx baseline failed (pip install networkx): {}",
-                String::from_utf8_lossy(&out.stderr)
-            ));
-        }
-        let v: serde_json::Value =
-            serde_json::from_slice(&out.stdout).context("networkx baseline output")?;
-        let py = v["seconds"]
-            .as_f64()
-            .ok_or_else(|| anyhow!("networkx baseline printed no seconds"))?;
+        let py = python_seconds(python, "apsp_networkx.py", &[data_dir.as_os_str()])
+            .context("pip install networkx")?;
         println!("networkx load + APSP: {py:.3} s (all_pairs_dijkstra_path + _path_length, as R2R's load_nav_graphs)");
         println!("ratio: rust is {:.1}x faster than networkx", py / best);
     }

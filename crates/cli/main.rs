@@ -1,6 +1,8 @@
 //! `meta-explore`: the command-line front end. Thin: parse, load, call the crates, print.
 
+mod analyze;
 mod bench;
+mod bench_sos;
 mod data;
 mod features;
 mod score;
@@ -52,8 +54,9 @@ enum Command {
     /// Run a learning-free agent (shortest = the expert, random = random walk) and write its
     /// predictions; prints the scores when the split has goals.
     Baseline(score::BaselineArgs),
-    /// Benchmarks: `bench env` times loading all graphs + all-pairs shortest paths against
-    /// networkx (R2R's load_nav_graphs) in the same run, and scoring throughput.
+    /// Benchmarks, each against a named baseline run in the same invocation: `bench env`
+    /// (graphs + all-pairs shortest paths vs networkx, scoring throughput), `bench sos` (Scene
+    /// Object Spectrum vs NumPy, S_nav throughput).
     Bench {
         #[command(subcommand)]
         command: bench::BenchCommand,
@@ -63,6 +66,11 @@ enum Command {
     Features {
         #[command(subcommand)]
         command: features::FeaturesCommand,
+    },
+    /// Analyses: `analyze nav-score` is the supplementary's Fig. 7 (S_nav against nDS).
+    Analyze {
+        #[command(subcommand)]
+        command: analyze::AnalyzeCommand,
     },
 }
 
@@ -74,6 +82,7 @@ fn main() -> ExitCode {
         Command::Baseline(a) => score::baseline(a),
         Command::Bench { command } => bench::run(command),
         Command::Features { command } => features::run(command),
+        Command::Analyze { command } => analyze::run_cmd(command),
     };
     match result {
         Ok(code) => code,

@@ -13,7 +13,7 @@ use me_env::Dataset;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-fn parse_dataset(s: &str) -> Result<Dataset, String> {
+pub fn parse_dataset(s: &str) -> Result<Dataset, String> {
     Dataset::parse(s).ok_or_else(|| format!("unknown dataset `{s}`: use r2r, reverie or soon"))
 }
 

@@ -115,7 +115,7 @@ impl SosConfig {
                 "sos.categories: {c} is not an mpcat40 index 1..=40"
             ));
         }
-        if !(self.objpos_radius > 0.0) {
+        if self.objpos_radius.is_nan() || self.objpos_radius <= 0.0 {
             return Err(format!(
                 "sos.objpos_radius = {} must be > 0",
                 self.objpos_radius

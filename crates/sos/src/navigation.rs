@@ -50,7 +50,7 @@ pub fn navigation_score(reference: &[Sos], trajectory: &[Sos]) -> f32 {
     let (vd, vs): (f64, f64) = (dc.iter().map(sq).sum(), sc.iter().map(sq).sum());
     let (b, t) = (d.len() as f64, s.len() as f64);
     let denom = (t / b * vd * vs).sqrt();
-    if !(denom > 1e-12) {
+    if denom.is_nan() || denom <= 1e-12 {
         return 0.0;
     }
     let norms_d: Vec<f64> = d.iter().map(|v| dot(v, v).sqrt()).collect();

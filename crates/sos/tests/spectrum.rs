@@ -86,7 +86,7 @@ fn full_mask_is_one_over_h_at_dc_and_zero_elsewhere() {
 
 /// |D_n(k)| = |sin(pi n k / N) / sin(pi k / N)|, the DFT magnitude of n ones in N (n at k=0).
 fn dirichlet(n: usize, k: usize, big_n: usize) -> f64 {
-    if k % big_n == 0 {
+    if k.is_multiple_of(big_n) {
         return n as f64;
     }
     let x = PI * k as f64 / big_n as f64;

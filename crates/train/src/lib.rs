@@ -2,6 +2,7 @@
 //! Object Spectrum and the model. So far: viewpoint spectra ([`spectra`]) and the navigation
 //! score analysis of the supplementary's Fig. 7 ([`nav_analysis`]).
 
+pub mod augment;
 pub mod nav_analysis;
 pub mod plot;
 pub mod spectra;

@@ -1,0 +1,207 @@
+//! `analyze nav-score`: the supplementary's Fig. 7 — S_nav against nDS on augmented
+//! trajectories, for each box source.
+
+use crate::features::SosArgs;
+use crate::score::{open, parse_dataset};
+use crate::DataArgs;
+use anyhow::{bail, Result};
+use clap::Subcommand;
+use me_env::io::write_atomic;
+use me_env::Dataset;
+use me_train::augment::AugmentConfig;
+use me_train::nav_analysis::{run, NavScoreReport};
+use me_train::plot::Scatter;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Mutex;
+
+#[derive(Subcommand)]
+pub enum AnalyzeCommand {
+    /// Fig. 7 of the supplementary: build augmented trajectories from the ground-truth paths
+    /// (detours back to the goal and wanderings off it, then every prefix, 1 to --max-nodes
+    /// nodes), score each with S_nav (Eq. 1, from the instruction's object tokens and the SOS
+    /// along the trajectory) and with nDS against the ground truth, and report Pearson and
+    /// Spearman correlations, how often the ground truth outscores a same-length random walk,
+    /// and the token coverage of the ground-truth paths — for each box source. Writes
+    /// nav_score.json and one scatter plot per box source (SVG) to --out.
+    NavScore {
+        #[command(flatten)]
+        data: DataArgs,
+        #[command(flatten)]
+        sos: SosArgs,
+        #[arg(long, default_value = "r2r", value_parser = parse_dataset)]
+        dataset: Dataset,
+        #[arg(long, default_value = "train")]
+        split: String,
+        /// Box sources to compare (comma-separated): bbox, objpos.
+        #[arg(long = "sources", value_delimiter = ',', default_value = "bbox,objpos")]
+        sources: Vec<String>,
+        /// Augmented full trajectories per ground-truth path.
+        #[arg(long, default_value_t = AugmentConfig::default().per_path)]
+        per_path: usize,
+        /// Longest trajectory in nodes.
+        #[arg(long, default_value_t = AugmentConfig::default().max_nodes)]
+        max_nodes: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Use every instruction of a path, not just the first.
+        #[arg(long)]
+        all_instructions: bool,
+        /// At most this many episodes (the first ones), for quick looks.
+        #[arg(long)]
+        max_episodes: Option<usize>,
+        /// Folder for nav_score.json and the plots.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Print the JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn plot(r: &NavScoreReport, points: &[(f64, f64)]) -> String {
+    let line: Vec<(f64, f64)> = r
+        .by_nds
+        .iter()
+        .filter(|b| b.2 > 0)
+        .map(|b| ((b.0 + b.1) / 2.0, b.3))
+        .collect();
+    let (lo, hi) = points
+        .iter()
+        .fold((0.0f64, 0.0f64), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    let title = format!(
+        "S_nav vs nDS, {} boxes: Pearson {:.3}, Spearman {:.3} ({} trajectories)",
+        r.boxes, r.pearson, r.spearman, r.trajectories
+    );
+    Scatter {
+        title: &title,
+        x_label: "nDS (suppl. Eq. 3)",
+        y_label: "navigation score S_nav (Eq. 1)",
+        x_range: (0.0, 1.0),
+        y_range: (lo.min(-0.1), hi.max(0.1)),
+        points,
+        line: &line,
+        max_points: 6000,
+    }
+    .svg()
+}
+
+pub fn run_cmd(cmd: AnalyzeCommand) -> Result<ExitCode> {
+    let AnalyzeCommand::NavScore {
+        data,
+        sos,
+        dataset,
+        split,
+        sources,
+        per_path,
+        max_nodes,
+        seed,
+        all_instructions,
+        max_episodes,
+        out,
+        json,
+    } = cmd;
+    let loaded = open(&data, true)?;
+    let mut episodes = loaded.episodes(dataset, &split)?;
+    episodes.retain(|e| e.has_goal() && (all_instructions || e.instr_id.ends_with("_0")));
+    if let Some(n) = max_episodes {
+        episodes.truncate(n);
+    }
+    if episodes.is_empty() {
+        bail!("no episodes with goals in {} {split}", dataset.name());
+    }
+    let aug = AugmentConfig {
+        per_path,
+        max_nodes: max_nodes.max(1),
+        seed,
+    };
+    let mut reports = Vec::new();
+    for src in &sources {
+        let config = sos.config(src)?;
+        let stats = sos.stats(&loaded, &config)?;
+        let bar = Mutex::new(indicatif::ProgressBar::hidden());
+        let (report, points) = run(
+            &loaded.world,
+            &episodes,
+            &config,
+            &stats,
+            &aug,
+            |label, total| {
+                let pb = indicatif::ProgressBar::new(total as u64);
+                pb.set_style(
+                    indicatif::ProgressStyle::with_template(&format!(
+                        "{src} {label} {{bar:40}} {{pos}}/{{len}} [{{elapsed}} < {{eta}}]"
+                    ))
+                    .unwrap(),
+                );
+                let old = std::mem::replace(&mut *bar.lock().unwrap(), pb);
+                old.finish_and_clear();
+            },
+            || bar.lock().unwrap().inc(1),
+        );
+        bar.lock().unwrap().finish_and_clear();
+        let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.nds, p.s_nav)).collect();
+        write_atomic(
+            &out.join(format!("nav_score_{src}.svg")),
+            plot(&report, &xy).as_bytes(),
+        )?;
+        reports.push(report);
+    }
+    let doc = serde_json::json!({
+        "dataset": dataset.name(), "split": split, "data": loaded.describe(),
+        "augment": aug, "sos": sos.config("bbox")?, "reports": reports,
+    });
+    write_atomic(
+        &out.join("nav_score.json"),
+        serde_json::to_string_pretty(&doc)?.as_bytes(),
+    )?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let header = [
+        "boxes",
+        "episodes",
+        "left out",
+        "tokens/ep",
+        "trajectories",
+        "Pearson",
+        "Spearman",
+        "Pearson 2+",
+        "Spearman 2+",
+        "GT > random",
+        "ties",
+        "coverage",
+        "traj/s",
+    ];
+    let rows: Vec<Vec<String>> = reports
+        .iter()
+        .map(|r| {
+            vec![
+                r.boxes.clone(),
+                r.episodes.to_string(),
+                r.episodes_without_tokens.to_string(),
+                format!("{:.2}", r.mean_tokens),
+                r.trajectories.to_string(),
+                format!("{:.3}", r.pearson),
+                format!("{:.3}", r.spearman),
+                format!("{:.3}", r.pearson_multi_node),
+                format!("{:.3}", r.spearman_multi_node),
+                format!("{:.1}%", 100.0 * r.gt_beats_random),
+                format!("{:.1}%", 100.0 * r.gt_ties_random),
+                format!("{:.1}%", 100.0 * r.token_coverage),
+                format!("{:.0}", r.trajectories_per_second),
+            ]
+        })
+        .collect();
+    println!(
+        "S_nav vs nDS on {} {split} ({}), {} augmented per path, up to {} nodes",
+        dataset.name(),
+        loaded.describe(),
+        per_path,
+        aug.max_nodes
+    );
+    print!("{}", crate::table::render(&header, &rows));
+    println!("wrote {}", out.join("nav_score.json").display());
+    Ok(ExitCode::SUCCESS)
+}
