@@ -6,6 +6,7 @@
 //! - [`reference`]: median box statistics and the reference SOS of an object token.
 //! - [`navigation`]: [`navigation_score`], Eq. (1).
 //! - [`tokens`]: object tokens of an instruction (supplementary 2.2).
+//! - [`stats`]: Pearson and Spearman correlations.
 //!
 //! No dependency on the environment or on burn: callers hand in plain boxes and categories.
 //! nDS and nDTW (suppl. Eq. 3) are navigation metrics and live once, in `me-env::metrics`.
@@ -15,6 +16,7 @@ pub mod navigation;
 pub mod pano;
 pub mod reference;
 pub mod spectrum;
+pub mod stats;
 pub mod tokens;
 
 pub use config::{BoxSource, SosConfig};

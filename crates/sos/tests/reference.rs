@@ -3,6 +3,7 @@
 
 use me_sos::pano::PanoRect;
 use me_sos::reference::{CategoryStats, StatsBuilder};
+use me_sos::stats::spearman;
 use me_sos::{reference_sos, ReferenceKind, SosConfig, SosExtractor, SosStats};
 
 fn stats() -> SosStats {
@@ -97,34 +98,6 @@ fn sinc_reference_is_the_closed_form() {
     let want = lambda * (std::f64::consts::PI * x).sin() / (std::f64::consts::PI * x);
     assert!((row[17] as f64 - want).abs() < 1e-7);
     assert_eq!(r.present(), vec![1]);
-}
-
-/// Spearman rank correlation with tied values given their mean rank.
-fn spearman(a: &[f64], b: &[f64]) -> f64 {
-    let rank = |v: &[f64]| {
-        let mut idx: Vec<usize> = (0..v.len()).collect();
-        idx.sort_by(|&i, &j| v[i].total_cmp(&v[j]));
-        let mut r = vec![0.0; v.len()];
-        let mut i = 0;
-        while i < idx.len() {
-            let mut j = i;
-            while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
-                j += 1;
-            }
-            for &t in &idx[i..=j] {
-                r[t] = (i + j) as f64 / 2.0;
-            }
-            i = j + 1;
-        }
-        r
-    };
-    let (ra, rb) = (rank(a), rank(b));
-    let m = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let (ma, mb) = (m(&ra), m(&rb));
-    let cov: f64 = ra.iter().zip(&rb).map(|(x, y)| (x - ma) * (y - mb)).sum();
-    let va: f64 = ra.iter().map(|x| (x - ma).powi(2)).sum();
-    let vb: f64 = rb.iter().map(|y| (y - mb).powi(2)).sum();
-    cov / (va * vb).sqrt()
 }
 
 /// Scenes of boxes at their category's median size, some categories absent, some seen up to

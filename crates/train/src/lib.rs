@@ -6,4 +6,3 @@ pub mod augment;
 pub mod nav_analysis;
 pub mod plot;
 pub mod spectra;
-pub mod stats;

@@ -5,10 +5,10 @@
 //! correlated.
 
 use crate::augment::{augment, prefixes, random_walk, AugmentConfig};
-use crate::stats::{pearson, spearman};
 use me_env::baselines::id_hash;
 use me_env::metrics::nds;
 use me_env::{Episode, NavGraph};
+use me_sos::stats::{pearson, spearman};
 use me_sos::{navigation_score, Sos};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

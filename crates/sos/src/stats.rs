@@ -1,4 +1,5 @@
-//! Correlation coefficients for analyses.
+//! Correlation coefficients (Pearson, Spearman) for comparing scores: the reference-form
+//! check here and the navigation-score analysis in `me-train`.
 
 fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len() as f64
