@@ -49,6 +49,19 @@ pub enum BenchCommand {
         #[arg(long)]
         no_baseline: bool,
     },
+    /// Time forward + backward + AdamW of the full agent for one navigation step (MiniLM-size
+    /// config, batch 8, 80 words, 20 map nodes) on ndarray and flex, against the PyTorch twin
+    /// scripts/bench/model_torch.py (2 threads) with the same shapes; prints GFLOP/s.
+    Model {
+        #[arg(long, default_value_t = 5)]
+        repeat: usize,
+        /// Python interpreter with torch for the PyTorch twin.
+        #[arg(long, default_value = "python3")]
+        python: String,
+        /// Skip the PyTorch twin.
+        #[arg(long)]
+        no_baseline: bool,
+    },
 }
 
 fn script(name: &str) -> PathBuf {
@@ -77,6 +90,11 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
             python,
             no_baseline,
         } => crate::bench_sos::run(&data_dir, limit, repeat, &python, no_baseline),
+        BenchCommand::Model {
+            repeat,
+            python,
+            no_baseline,
+        } => crate::bench_model::run(repeat, &python, no_baseline),
     }
 }
 

@@ -2,6 +2,7 @@
 
 mod analyze;
 mod bench;
+mod bench_model;
 mod bench_sos;
 mod data;
 mod features;
@@ -56,7 +57,7 @@ enum Command {
     Baseline(score::BaselineArgs),
     /// Benchmarks, each against a named baseline run in the same invocation: `bench env`
     /// (graphs + all-pairs shortest paths vs networkx, scoring throughput), `bench sos` (Scene
-    /// Object Spectrum vs NumPy, S_nav throughput).
+    /// Object Spectrum vs NumPy, S_nav throughput), `bench model` (agent training step vs PyTorch).
     Bench {
         #[command(subcommand)]
         command: bench::BenchCommand,

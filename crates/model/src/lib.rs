@@ -1,1 +1,26 @@
-//! burn modules of the Meta-Explore agent (Sec. 3.2). Implemented in its own issue.
+//! `me-model`: the networks of Meta-Explore (Sec. 3.2, Fig. 3 and 4) in burn 0.22.
+//!
+//! - [`lang`]: BERT language encoder, pretrained MiniLM weights from safetensors;
+//!   [`tokenizer`]: WordPiece / word-level tokenizers.
+//! - [`pano`]: panorama encoder over the 36 views; [`node`]: node tokens of the map.
+//! - [`cross`]: LXMERT-style cross-modal layer with the graph-distance bias.
+//! - [`heads`]: exploration policy, mode selector, progress monitor, object grounding, critic.
+//! - [`agent`]: the whole step network and its config; [`io`]: safetensors export / import.
+//!
+//! Shapes are written `[B, N, D]`: batch, tokens, hidden width.
+
+pub mod agent;
+pub mod attention;
+pub mod cross;
+pub mod error;
+pub mod fixtures;
+pub mod heads;
+pub mod io;
+pub mod lang;
+pub mod layer;
+pub mod node;
+pub mod pano;
+pub mod tokenizer;
+
+pub use agent::{Agent, AgentConfig, StepInput, StepOutput};
+pub use error::{ModelError, Result};

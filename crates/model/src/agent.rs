@@ -1,0 +1,222 @@
+//! The whole network of one navigation step (Sec. 3.2): language encoder, panorama encoder,
+//! node tokens, `n_x` cross-modal layers and the heads.
+
+use crate::cross::{CrossModalConfig, CrossModalLayer};
+use crate::heads::{ExplorationHead, FfnConfig, GroundingHead, ScalarHead};
+use crate::lang::{BertConfig, BertEncoder};
+use crate::node::{NodeEmbedding, NodeEmbeddingConfig};
+use crate::pano::{PanoEncoder, PanoEncoderConfig};
+use burn::module::Module;
+use burn::prelude::*;
+use burn::tensor::Bool;
+
+/// The agent's architecture. Serialised into every exported weights file.
+#[derive(Config, Debug, PartialEq)]
+pub struct AgentConfig {
+    pub lang: BertConfig,
+    /// Width `F` of the per-view features (80 for `objects`).
+    #[config(default = 80)]
+    pub view_dim: usize,
+    /// Panorama encoder layers `n_pano`.
+    #[config(default = 2)]
+    pub pano_layers: usize,
+    /// Cross-modal layers `n_x`.
+    #[config(default = 4)]
+    pub cross_layers: usize,
+    #[config(default = 32)]
+    pub max_steps: usize,
+    /// LXMERT's two-way layers: words also attend to nodes (all layers but the last).
+    #[config(default = false)]
+    pub bidirectional: bool,
+    #[config(default = 0.1)]
+    pub dropout: f64,
+}
+
+impl AgentConfig {
+    /// MiniLM-L6 language encoder (hidden 384, 12 heads) and the default map layers.
+    pub fn minilm() -> Self {
+        AgentConfig::new(BertConfig::new())
+    }
+
+    /// A small from-scratch model for the synthetic demo.
+    pub fn small(vocab_size: usize) -> Self {
+        AgentConfig::new(
+            BertConfig::new()
+                .with_vocab_size(vocab_size)
+                .with_hidden(128)
+                .with_layers(2)
+                .with_heads(4)
+                .with_intermediate(512)
+                .with_max_position(128),
+        )
+        .with_pano_layers(1)
+        .with_cross_layers(2)
+    }
+
+    pub fn hidden(&self) -> usize {
+        self.lang.hidden
+    }
+
+    pub fn init(&self, device: &Device) -> Agent {
+        let d = self.hidden();
+        let heads = self.lang.heads;
+        let ffn = FfnConfig::new(d);
+        Agent {
+            lang: self.lang.init(device),
+            pano: PanoEncoderConfig::new(self.view_dim, d)
+                .with_layers(self.pano_layers)
+                .with_heads(heads)
+                .with_dropout(self.dropout)
+                .init(device),
+            nodes: NodeEmbeddingConfig::new(d)
+                .with_max_steps(self.max_steps)
+                .init(device),
+            // The last layer's word states would be unused: no word->node attention there.
+            cross: (0..self.cross_layers)
+                .map(|i| {
+                    CrossModalConfig::new(d)
+                        .with_heads(heads)
+                        .with_dropout(self.dropout)
+                        .with_bidirectional(self.bidirectional && i + 1 < self.cross_layers)
+                        .init(device)
+                })
+                .collect(),
+            explore: ExplorationHead {
+                ffn: ffn.init(device),
+            },
+            mode: ScalarHead {
+                ffn: ffn.init(device),
+            },
+            progress: ScalarHead {
+                ffn: ffn.init(device),
+            },
+            critic: ScalarHead {
+                ffn: ffn.init(device),
+            },
+            grounding: GroundingHead::new(d, device),
+        }
+    }
+}
+
+#[derive(Module, Debug)]
+pub struct Agent {
+    pub lang: BertEncoder,
+    pub pano: PanoEncoder,
+    pub nodes: NodeEmbedding,
+    pub cross: Vec<CrossModalLayer>,
+    pub explore: ExplorationHead,
+    pub mode: ScalarHead,
+    pub progress: ScalarHead,
+    pub critic: ScalarHead,
+    pub grounding: GroundingHead,
+}
+
+/// The current node's object tokens (REVERIE / SOON).
+pub struct ObjectTokens {
+    /// `[B, O]` mpcat40 indices.
+    pub categories: Tensor<2, Int>,
+    /// `[B, O, 7]`
+    pub geometry: Tensor<3>,
+    /// `[B, O]`
+    pub mask: Tensor<2, Bool>,
+}
+
+/// One navigation step's inputs; the language is encoded once per episode.
+pub struct StepInput {
+    /// `[B, L, D]` from [`Agent::encode_language`].
+    pub words: Tensor<3>,
+    /// `[B, L]`
+    pub word_mask: Tensor<2, Bool>,
+    /// `[B, N, D]`: node visual embeddings (row 0 = stop slot, ignored).
+    pub node_visual: Tensor<3>,
+    /// `[B, N, 7]`
+    pub node_location: Tensor<3>,
+    /// `[B, N]`
+    pub node_steps: Tensor<2, Int>,
+    /// `[B, N]`: real tokens (stop + map nodes), false for padding.
+    pub node_mask: Tensor<2, Bool>,
+    /// `[B, N]`: tokens the exploration policy may choose (stop + unvisited observed nodes).
+    pub allowed: Tensor<2, Bool>,
+    /// `[B, N, N]`: pairwise map distances (metres).
+    pub distances: Tensor<3>,
+    /// `[B, N]`: one-hot of the current node (for object grounding).
+    pub current: Tensor<2>,
+    pub objects: Option<ObjectTokens>,
+}
+
+pub struct StepOutput {
+    /// `[B, N]` masked exploration logits.
+    pub logits: Tensor<2>,
+    /// `[B]` `S_mode`; `P_explore = 1 - S_mode`.
+    pub s_mode: Tensor<1>,
+    /// `[B]` progress estimate.
+    pub progress: Tensor<1>,
+    /// `[B]` critic value.
+    pub value: Tensor<1>,
+    /// `[B, O]` masked object logits, with object tokens.
+    pub object_logits: Option<Tensor<2>>,
+    /// Per layer, node->word attention `[B, h, N, L]`.
+    pub cross_attn: Vec<Tensor<4>>,
+    /// `[B, N, D]` final node states `H_t`.
+    pub states: Tensor<3>,
+}
+
+impl StepOutput {
+    pub fn p_explore(&self) -> Tensor<1> {
+        self.s_mode.clone().neg().add_scalar(1.0)
+    }
+}
+
+impl Agent {
+    /// `ids`, `mask`: `[B, L]` -> words `[B, L, D]`.
+    pub fn encode_language(&self, ids: Tensor<2, Int>, mask: Tensor<2, Bool>) -> Tensor<3> {
+        self.lang.forward(ids, mask)
+    }
+
+    /// `[B, 36, F]`, `[B, 36, 4]`, `[B, 36]` -> per-view embeddings `[B, 36, D]`.
+    pub fn encode_panorama(
+        &self,
+        views: Tensor<3>,
+        angles: Tensor<3>,
+        nav: Tensor<2, Int>,
+    ) -> Tensor<3> {
+        self.pano.forward(views, angles, nav)
+    }
+
+    pub fn step(&self, x: StepInput) -> StepOutput {
+        let mut h = self
+            .nodes
+            .forward(x.node_visual, x.node_location, x.node_steps);
+        let mut words = x.words;
+        let mut cross_attn = Vec::with_capacity(self.cross.len());
+        for layer in &self.cross {
+            let o = layer.forward(
+                h,
+                words,
+                x.word_mask.clone(),
+                x.node_mask.clone(),
+                x.distances.clone(),
+            );
+            h = o.nodes;
+            words = o.words;
+            cross_attn.push(o.cross_attn);
+        }
+        let object_logits = x.objects.map(|o| {
+            let [b, n, d] = h.dims();
+            let state = (h.clone() * x.current.clone().reshape([b, n, 1]))
+                .sum_dim(1)
+                .reshape([b, d]);
+            self.grounding
+                .forward(state, o.categories, o.geometry, o.mask)
+        });
+        StepOutput {
+            logits: self.explore.forward(h.clone(), x.allowed),
+            s_mode: self.mode.forward(h.clone()),
+            progress: self.progress.forward(h.clone()),
+            value: self.critic.forward_raw(h.clone()),
+            object_logits,
+            cross_attn,
+            states: h,
+        }
+    }
+}

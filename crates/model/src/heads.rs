@@ -1,0 +1,132 @@
+//! The heads on the cross-modal node states `H_t` (Sec. 3.2, DESIGN.md 4): exploration policy,
+//! mode selector, progress monitor, object grounding, critic.
+
+use crate::attention::MASK_BIAS;
+use burn::module::Module;
+use burn::nn::{Embedding, EmbeddingConfig, LayerNorm, LayerNormConfig, Linear, LinearConfig};
+use burn::prelude::*;
+use burn::tensor::activation::{relu, sigmoid};
+use burn::tensor::Bool;
+
+/// Box geometry of an object token: sin/cos heading, sin/cos elevation, width, height, area
+/// (fractions of the panorama).
+pub const OBJECT_GEOMETRY_DIM: usize = 7;
+/// mpcat40 categories 0..=40 (0 = unknown).
+pub const OBJECT_CATEGORIES: usize = 41;
+
+/// A 2-layer FFN `D -> D -> out`: Linear, ReLU, LayerNorm, Linear.
+#[derive(Config, Debug)]
+pub struct FfnConfig {
+    pub hidden: usize,
+    #[config(default = 1)]
+    pub out: usize,
+}
+
+#[derive(Module, Debug)]
+pub struct Ffn {
+    pub l1: Linear,
+    pub norm: LayerNorm,
+    pub l2: Linear,
+}
+
+impl FfnConfig {
+    pub fn init(&self, device: &Device) -> Ffn {
+        Ffn {
+            l1: LinearConfig::new(self.hidden, self.hidden).init(device),
+            norm: LayerNormConfig::new(self.hidden).init(device),
+            l2: LinearConfig::new(self.hidden, self.out).init(device),
+        }
+    }
+}
+
+impl Ffn {
+    /// `[..., D] -> [..., out]`
+    pub fn forward<const K: usize>(&self, x: Tensor<K>) -> Tensor<K> {
+        self.l2.forward(self.norm.forward(relu(self.l1.forward(x))))
+    }
+}
+
+/// Masked logits: entries where `mask` is false get `MASK_BIAS`-scale negatives, so their
+/// softmax probability is exactly zero.
+pub fn masked_logits(logits: Tensor<2>, mask: Tensor<2, Bool>) -> Tensor<2> {
+    logits.mask_fill(mask.bool_not(), 2.0 * MASK_BIAS)
+}
+
+/// The first token's state `[B, D]` of `[B, N, D]`.
+pub fn first_token(h: Tensor<3>) -> Tensor<2> {
+    let [b, _, d] = h.dims();
+    h.slice([0..b, 0..1, 0..d]).reshape([b, d])
+}
+
+/// Exploration policy: one logit per node token, `[B, N]` (stop = token 0).
+#[derive(Module, Debug)]
+pub struct ExplorationHead {
+    pub ffn: Ffn,
+}
+
+impl ExplorationHead {
+    /// `h`: `[B, N, D]`; `allowed`: `[B, N]` (stop + observed, unvisited nodes). -> `[B, N]`.
+    pub fn forward(&self, h: Tensor<3>, allowed: Tensor<2, Bool>) -> Tensor<2> {
+        let [b, n, _] = h.dims();
+        masked_logits(self.ffn.forward(h).reshape([b, n]), allowed)
+    }
+}
+
+/// A scalar head on token 0 with a sigmoid: mode selector (`S_mode`) and progress monitor.
+#[derive(Module, Debug)]
+pub struct ScalarHead {
+    pub ffn: Ffn,
+}
+
+impl ScalarHead {
+    /// `h`: `[B, N, D]` -> `[B]` in (0, 1).
+    pub fn forward(&self, h: Tensor<3>) -> Tensor<1> {
+        let b = h.dims()[0];
+        sigmoid(self.ffn.forward(first_token(h)).reshape([b]))
+    }
+
+    /// The same without the sigmoid (the critic's value).
+    pub fn forward_raw(&self, h: Tensor<3>) -> Tensor<1> {
+        let b = h.dims()[0];
+        self.ffn.forward(first_token(h)).reshape([b])
+    }
+}
+
+/// Object grounding (REVERIE / SOON): scores the current node's object tokens, each a
+/// category embedding + box geometry, against the current node's state.
+#[derive(Module, Debug)]
+pub struct GroundingHead {
+    pub category: Embedding,
+    pub geometry: Linear,
+    pub norm: LayerNorm,
+    pub ffn: Ffn,
+}
+
+impl GroundingHead {
+    pub fn new(hidden: usize, device: &Device) -> Self {
+        GroundingHead {
+            category: EmbeddingConfig::new(OBJECT_CATEGORIES, hidden).init(device),
+            geometry: LinearConfig::new(OBJECT_GEOMETRY_DIM, hidden).init(device),
+            norm: LayerNormConfig::new(hidden).init(device),
+            ffn: FfnConfig::new(hidden).init(device),
+        }
+    }
+
+    /// `state`: the current node's `[B, D]`; `categories`: `[B, O]`; `geometry`: `[B, O, 7]`;
+    /// `mask`: `[B, O]`. Returns masked logits `[B, O]`.
+    pub fn forward(
+        &self,
+        state: Tensor<2>,
+        categories: Tensor<2, Int>,
+        geometry: Tensor<3>,
+        mask: Tensor<2, Bool>,
+    ) -> Tensor<2> {
+        let [b, o] = categories.dims();
+        let d = state.dims()[1];
+        let tokens = self
+            .norm
+            .forward(self.category.forward(categories) + self.geometry.forward(geometry));
+        let x = tokens + state.reshape([b, 1, d]);
+        masked_logits(self.ffn.forward(x).reshape([b, o]), mask)
+    }
+}

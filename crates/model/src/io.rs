@@ -1,0 +1,155 @@
+//! Export / import of the whole agent as safetensors (Sec. "Export"): stable dotted names
+//! (`lang.layers.0.attn.query.weight`, ...) from the module tree, PyTorch conventions in the
+//! file (Linear weights `[out, in]`, LayerNorm `weight` / `bias`) so it loads anywhere, and the
+//! [`AgentConfig`] as JSON in the metadata under `config`, so a file describes itself.
+
+use crate::agent::{Agent, AgentConfig};
+use crate::error::{ModelError, Result};
+use burn::module::Module;
+use burn::prelude::*;
+use burn::store::{
+    ApplyResult, BurnToPyTorchAdapter, BurnpackStore, ModuleSnapshot, PyTorchToBurnAdapter,
+    SafetensorsStore,
+};
+use std::path::Path;
+
+/// `format` metadata of an exported agent.
+pub const FORMAT: &str = "meta-explore-agent/1";
+
+/// Turns a load report into an error listing every missing, unexpected or mismatched tensor.
+pub fn check_apply(path: &Path, r: &ApplyResult, ignorable: fn(&str) -> bool) -> Result<()> {
+    let mut problems: Vec<String> = r.errors.iter().map(|e| format!("  {e}")).collect();
+    problems.extend(
+        r.missing
+            .iter()
+            .map(|(name, _)| format!("  missing tensor {name}")),
+    );
+    problems.extend(
+        r.unused
+            .iter()
+            .filter(|n| !ignorable(n))
+            .map(|n| format!("  unexpected tensor {n}")),
+    );
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(ModelError::Weights {
+            file: path.display().to_string(),
+            problems: problems.join("\n"),
+        })
+    }
+}
+
+/// Writes the agent's weights and config; atomic (temporary file, then rename).
+pub fn save_safetensors(agent: &Agent, config: &AgentConfig, path: &Path) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| ModelError::io(dir, e))?;
+    let tmp = dir.join(format!(
+        ".{}.tmp{}",
+        path.file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default(),
+        std::process::id()
+    ));
+    let config_json =
+        serde_json::to_string(config).map_err(|e| ModelError::Invalid(format!("config: {e}")))?;
+    let mut store = SafetensorsStore::from_file(&tmp)
+        .with_to_adapter(BurnToPyTorchAdapter)
+        .metadata("format", FORMAT)
+        .metadata("config", config_json);
+    let saved = agent
+        .save_into(&mut store)
+        .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())));
+    if let Err(e) = saved {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
+    std::fs::rename(&tmp, path).map_err(|e| ModelError::io(path, e))
+}
+
+/// The metadata of a safetensors file (header only).
+pub fn read_metadata(path: &Path) -> Result<std::collections::HashMap<String, String>> {
+    let bytes = std::fs::read(path).map_err(|e| ModelError::io(path, e))?;
+    let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| {
+        ModelError::Invalid(format!(
+            "{}: not a valid safetensors file: {e}",
+            path.display()
+        ))
+    })?;
+    Ok(meta.metadata().clone().unwrap_or_default())
+}
+
+/// The config embedded in an exported agent.
+pub fn read_config(path: &Path) -> Result<AgentConfig> {
+    let meta = read_metadata(path)?;
+    let text = meta.get("config").ok_or_else(|| {
+        ModelError::Invalid(format!(
+            "{}: no `config` in the metadata: not a meta-explore agent export",
+            path.display()
+        ))
+    })?;
+    serde_json::from_str(text)
+        .map_err(|e| ModelError::Invalid(format!("{}: metadata `config`: {e}", path.display())))
+}
+
+/// Loads weights into an existing agent; every tensor must be present and fit.
+pub fn load_weights(agent: &mut Agent, path: &Path) -> Result<()> {
+    if !path.exists() {
+        return Err(ModelError::Invalid(format!(
+            "{} does not exist",
+            path.display()
+        )));
+    }
+    read_metadata(path)?;
+    let mut store = SafetensorsStore::from_file(path)
+        .with_from_adapter(PyTorchToBurnAdapter)
+        .allow_partial(true)
+        .validate(true);
+    let r = agent
+        .load_from(&mut store)
+        .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())))?;
+    check_apply(path, &r, |_| false)
+}
+
+/// Builds the agent its file describes and loads its weights.
+pub fn load_safetensors(path: &Path, device: &Device) -> Result<(Agent, AgentConfig)> {
+    let config = read_config(path)?;
+    let mut agent = config.init(device);
+    load_weights(&mut agent, path)?;
+    Ok((agent, config))
+}
+
+/// Writes a native burn checkpoint (`.bpk`) of the weights, for training state: it keeps
+/// parameter ids, so an optimizer's state still matches after loading. The file is replaced
+/// only once complete.
+pub fn save_checkpoint(agent: &Agent, path: &Path) -> Result<()> {
+    let mut store = BurnpackStore::from_file(path).overwrite(true);
+    agent
+        .save_into(&mut store)
+        .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())))
+}
+
+/// Loads a `.bpk` checkpoint written by [`save_checkpoint`] into an agent of the same config.
+pub fn load_checkpoint(agent: &mut Agent, path: &Path) -> Result<()> {
+    if !path.exists() {
+        return Err(ModelError::Invalid(format!(
+            "{} does not exist",
+            path.display()
+        )));
+    }
+    let mut store = BurnpackStore::from_file(path)
+        .allow_partial(true)
+        .validate(true);
+    let r = agent
+        .load_from(&mut store)
+        .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())))?;
+    check_apply(path, &r, |_| false)
+}
+
+/// Number of scalar parameters.
+pub fn parameter_count(agent: &Agent) -> usize {
+    agent.num_params()
+}

@@ -1,0 +1,184 @@
+//! The language encoder (Sec. 3.2): BERT — word + position + token-type embeddings,
+//! LayerNorm, `n_l` post-LN encoder layers. Loads pretrained Hugging Face BERT weights
+//! (all-MiniLM-L6-v2: 6 layers, hidden 384, 12 heads) by name.
+
+use crate::attention::key_mask_bias;
+use crate::error::ModelError;
+use crate::layer::{EncoderLayer, EncoderLayerConfig};
+use burn::module::Module;
+use burn::nn::{Dropout, DropoutConfig, Embedding, EmbeddingConfig, LayerNorm, LayerNormConfig};
+use burn::prelude::*;
+use burn::store::{KeyRemapper, ModuleSnapshot, PyTorchToBurnAdapter, SafetensorsStore};
+use burn::tensor::Bool;
+use std::path::Path;
+
+#[derive(Config, Debug, PartialEq)]
+pub struct BertConfig {
+    #[config(default = 30522)]
+    pub vocab_size: usize,
+    #[config(default = 384)]
+    pub hidden: usize,
+    #[config(default = 6)]
+    pub layers: usize,
+    #[config(default = 12)]
+    pub heads: usize,
+    #[config(default = 1536)]
+    pub intermediate: usize,
+    #[config(default = 512)]
+    pub max_position: usize,
+    #[config(default = 2)]
+    pub type_vocab: usize,
+    #[config(default = 1e-12)]
+    pub layer_norm_eps: f64,
+    #[config(default = 0.1)]
+    pub dropout: f64,
+}
+
+impl BertConfig {
+    /// Reads a Hugging Face `config.json` of a BERT model.
+    pub fn from_hf_json(path: &Path) -> crate::Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| ModelError::io(path, e))?;
+        let v: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())))?;
+        let get = |k: &str| {
+            v[k].as_u64().map(|x| x as usize).ok_or_else(|| {
+                ModelError::Invalid(format!(
+                    "{}: field `{k}` is missing or not a number",
+                    path.display()
+                ))
+            })
+        };
+        Ok(BertConfig {
+            vocab_size: get("vocab_size")?,
+            hidden: get("hidden_size")?,
+            layers: get("num_hidden_layers")?,
+            heads: get("num_attention_heads")?,
+            intermediate: get("intermediate_size")?,
+            max_position: get("max_position_embeddings")?,
+            type_vocab: get("type_vocab_size")?,
+            layer_norm_eps: v["layer_norm_eps"].as_f64().unwrap_or(1e-12),
+            dropout: v["hidden_dropout_prob"].as_f64().unwrap_or(0.1),
+        })
+    }
+
+    pub fn init(&self, device: &Device) -> BertEncoder {
+        let layer = EncoderLayerConfig::new(self.hidden, self.heads, self.intermediate)
+            .with_dropout(self.dropout)
+            .with_layer_norm_eps(self.layer_norm_eps);
+        BertEncoder {
+            word: EmbeddingConfig::new(self.vocab_size, self.hidden).init(device),
+            position: EmbeddingConfig::new(self.max_position, self.hidden).init(device),
+            token_type: EmbeddingConfig::new(self.type_vocab, self.hidden).init(device),
+            norm: LayerNormConfig::new(self.hidden)
+                .with_epsilon(self.layer_norm_eps)
+                .init(device),
+            layers: (0..self.layers).map(|_| layer.init(device)).collect(),
+            dropout: DropoutConfig::new(self.dropout).init(),
+        }
+    }
+}
+
+#[derive(Module, Debug)]
+pub struct BertEncoder {
+    pub word: Embedding,
+    pub position: Embedding,
+    pub token_type: Embedding,
+    pub norm: LayerNorm,
+    pub layers: Vec<EncoderLayer>,
+    pub dropout: Dropout,
+}
+
+/// Hugging Face BERT names -> ours (applied with PyTorch's Linear / LayerNorm conventions).
+const HF_NAMES: &[(&str, &str)] = &[
+    (r"^(bert\.)?embeddings\.word_embeddings\.", "word."),
+    (r"^(bert\.)?embeddings\.position_embeddings\.", "position."),
+    (
+        r"^(bert\.)?embeddings\.token_type_embeddings\.",
+        "token_type.",
+    ),
+    (r"^(bert\.)?embeddings\.LayerNorm\.", "norm."),
+    (
+        r"^(bert\.)?encoder\.layer\.(\d+)\.attention\.self\.(query|key|value)\.",
+        "layers.$2.attn.$3.",
+    ),
+    (
+        r"^(bert\.)?encoder\.layer\.(\d+)\.attention\.output\.dense\.",
+        "layers.$2.attn.output.",
+    ),
+    (
+        r"^(bert\.)?encoder\.layer\.(\d+)\.attention\.output\.LayerNorm\.",
+        "layers.$2.attn_norm.",
+    ),
+    (
+        r"^(bert\.)?encoder\.layer\.(\d+)\.intermediate\.dense\.",
+        "layers.$2.ffn_in.",
+    ),
+    (
+        r"^(bert\.)?encoder\.layer\.(\d+)\.output\.dense\.",
+        "layers.$2.ffn_out.",
+    ),
+    (
+        r"^(bert\.)?encoder\.layer\.(\d+)\.output\.LayerNorm\.",
+        "layers.$2.ffn_norm.",
+    ),
+];
+
+/// Tensors of a BERT checkpoint the encoder does not use.
+fn ignorable(name: &str) -> bool {
+    name.contains("pooler.") || name.ends_with("position_ids") || name.starts_with("cls.")
+}
+
+impl BertEncoder {
+    /// `ids`: `[B, L]` token ids; `mask`: `[B, L]`, true for real tokens. Returns `[B, L, D]`.
+    /// Padding positions get zero attention from every token.
+    pub fn forward(&self, ids: Tensor<2, Int>, mask: Tensor<2, Bool>) -> Tensor<3> {
+        let [b, l] = ids.dims();
+        let d = self.norm.gamma.dims()[0];
+        let pos = self.position.weight.val().slice([0..l]).reshape([1, l, d]);
+        let typ = self
+            .token_type
+            .weight
+            .val()
+            .slice([0..1])
+            .reshape([1, 1, d]);
+        let mut x = self.norm.forward(self.word.forward(ids) + pos + typ);
+        x = self.dropout.forward(x);
+        let bias = key_mask_bias(mask);
+        for layer in &self.layers {
+            x = layer.forward(x, Some(bias.clone())).0;
+        }
+        let _ = b;
+        x
+    }
+
+    /// Mean of the real tokens' embeddings (sentence-transformers' pooling): `[B, D]`.
+    pub fn mean_pool(x: Tensor<3>, mask: Tensor<2, Bool>) -> Tensor<2> {
+        let [b, l, _] = x.dims();
+        let m = mask.float().reshape([b, l, 1]);
+        let sum = (x * m.clone()).sum_dim(1).squeeze_dim(1);
+        sum / m.sum_dim(1).squeeze_dim(1).clamp_min(1e-9)
+    }
+
+    /// Loads Hugging Face BERT weights (`model.safetensors`) by name, transposing Linear
+    /// weights. Fails, listing them, on missing or unexpected tensors and shape or dtype
+    /// mismatches; the pooler and `position_ids` are ignored.
+    pub fn load_hf_safetensors(&mut self, path: &Path) -> crate::Result<()> {
+        if !path.exists() {
+            return Err(ModelError::Invalid(format!(
+                "{} does not exist",
+                path.display()
+            )));
+        }
+        let remap = KeyRemapper::from_patterns(HF_NAMES.to_vec())
+            .map_err(|e| ModelError::Invalid(format!("name patterns: {e}")))?;
+        let mut store = SafetensorsStore::from_file(path)
+            .with_from_adapter(PyTorchToBurnAdapter)
+            .remap(remap)
+            .allow_partial(true)
+            .validate(true);
+        let result = self
+            .load_from(&mut store)
+            .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())))?;
+        crate::io::check_apply(path, &result, ignorable)
+    }
+}
