@@ -100,6 +100,18 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
 
 /// Runs a baseline script and reads the `seconds` of its JSON output.
 pub fn python_seconds(python: &str, name: &str, args: &[&std::ffi::OsStr]) -> Result<f64> {
+    let v = python_json(python, name, args)?;
+    v["seconds"]
+        .as_f64()
+        .ok_or_else(|| anyhow!("{name} printed no seconds"))
+}
+
+/// Runs a baseline script and parses its JSON output.
+pub fn python_json(
+    python: &str,
+    name: &str,
+    args: &[&std::ffi::OsStr],
+) -> Result<serde_json::Value> {
     let out = Command::new(python)
         .arg(script(name))
         .args(args)
@@ -111,11 +123,7 @@ pub fn python_seconds(python: &str, name: &str, args: &[&std::ffi::OsStr]) -> Re
             String::from_utf8_lossy(&out.stderr)
         ));
     }
-    let v: serde_json::Value =
-        serde_json::from_slice(&out.stdout).with_context(|| format!("{name} output"))?;
-    v["seconds"]
-        .as_f64()
-        .ok_or_else(|| anyhow!("{name} printed no seconds"))
+    serde_json::from_slice(&out.stdout).with_context(|| format!("{name} output"))
 }
 
 fn bench_env(data_dir: &Path, repeat: usize, python: &str, no_baseline: bool) -> Result<ExitCode> {

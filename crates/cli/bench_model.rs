@@ -1,7 +1,7 @@
 //! `bench model`: forward + backward + AdamW of the full agent for one navigation step, on
 //! ndarray and flex, against the PyTorch twin (scripts/bench/model_torch.py) in the same run.
 
-use crate::bench::python_seconds;
+use crate::bench::python_json;
 use anyhow::Result;
 use burn::optim::{AdamWConfig, GradientsParams};
 use burn::prelude::*;
@@ -31,10 +31,16 @@ pub fn train_step_flops(c: &AgentConfig, s: StepShape) -> f64 {
     3.0 * 2.0 * (lang + pano + cross)
 }
 
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 fn time_device(name: &str, device: Device, c: &AgentConfig, s: StepShape, repeat: usize) -> f64 {
     let mut agent = c.init(&device);
     let mut optim = AdamWConfig::new().init();
-    let mut times = Vec::new();
+    let (mut times, mut fwd, mut bwd, mut opt): (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) =
+        Default::default();
     for i in 0..repeat + 2 {
         let t = Instant::now();
         let (ids, mask) = word_batch(c.lang.vocab_size, s.b, s.l, &device);
@@ -53,17 +59,28 @@ fn time_device(name: &str, device: Device, c: &AgentConfig, s: StepShape, repeat
                 .object_logits
                 .map_or(pano.clone(), |o| o.clamp_min(-10.0).sum())
             + pano;
+        // Reading the loss waits for the forward pass on lazy backends.
+        let _ = loss.clone().into_scalar::<f32>();
+        let t1 = Instant::now();
         let grads = GradientsParams::from_grads(loss.backward(), &agent);
+        let t2 = Instant::now();
         agent = optim.step(1e-4, agent, grads);
+        let _ = agent.nodes.stop.val().sum().into_scalar::<f32>();
         if i >= 2 {
-            times.push(t.elapsed().as_secs_f64());
+            let end = Instant::now();
+            times.push((end - t).as_secs_f64());
+            fwd.push((t1 - t).as_secs_f64());
+            bwd.push((t2 - t1).as_secs_f64());
+            opt.push((end - t2).as_secs_f64());
         }
     }
-    times.sort_by(f64::total_cmp);
-    let med = times[times.len() / 2];
+    let med = median(times);
     println!(
-        "burn {name:8}: {:.1} ms per step (median of {repeat})",
-        1e3 * med
+        "burn {name:8}: {:.1} ms per step (median of {repeat}): forward {:.1}, backward {:.1}, AdamW {:.1} ms",
+        1e3 * med,
+        1e3 * median(fwd),
+        1e3 * median(bwd),
+        1e3 * median(opt)
     );
     med
 }
@@ -122,12 +139,14 @@ pub fn run(repeat: usize, python: &str, no_baseline: bool) -> Result<ExitCode> {
             repeat.to_string(),
         ];
         let os: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).collect();
-        match python_seconds(python, "model_torch.py", &os) {
-            Ok(pt) => {
+        match python_json(python, "model_torch.py", &os) {
+            Ok(v) => {
+                let pt = v["seconds"].as_f64().unwrap_or(f64::NAN);
                 println!(
-                    "torch (2 threads): {:.1} ms per step, {:.1} GFLOP/s",
+                    "torch (2 threads): {:.1} ms per step, {:.1} GFLOP/s ({} parameters)",
                     1e3 * pt,
-                    flops / pt / 1e9
+                    flops / pt / 1e9,
+                    v["params"]
                 );
                 println!(
                     "ratio to PyTorch: ndarray {:.2}x, flex {:.2}x slower",

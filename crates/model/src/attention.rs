@@ -33,7 +33,7 @@ pub struct Attention {
 impl AttentionConfig {
     pub fn init(&self, device: &Device) -> Attention {
         assert!(
-            self.d_model % self.n_heads == 0,
+            self.d_model.is_multiple_of(self.n_heads),
             "d_model {} is not a multiple of n_heads {}",
             self.d_model,
             self.n_heads

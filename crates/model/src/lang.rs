@@ -134,12 +134,17 @@ impl BertEncoder {
     pub fn forward(&self, ids: Tensor<2, Int>, mask: Tensor<2, Bool>) -> Tensor<3> {
         let [b, l] = ids.dims();
         let d = self.norm.gamma.dims()[0];
-        let pos = self.position.weight.val().slice([0..l]).reshape([1, l, d]);
+        let pos = self
+            .position
+            .weight
+            .val()
+            .narrow(0, 0, l)
+            .reshape([1, l, d]);
         let typ = self
             .token_type
             .weight
             .val()
-            .slice([0..1])
+            .narrow(0, 0, 1)
             .reshape([1, 1, d]);
         let mut x = self.norm.forward(self.word.forward(ids) + pos + typ);
         x = self.dropout.forward(x);

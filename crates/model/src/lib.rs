@@ -12,6 +12,7 @@
 pub mod agent;
 pub mod attention;
 pub mod cross;
+pub mod device;
 pub mod error;
 pub mod fixtures;
 pub mod heads;
@@ -23,4 +24,5 @@ pub mod pano;
 pub mod tokenizer;
 
 pub use agent::{Agent, AgentConfig, StepInput, StepOutput};
+pub use device::DeviceKind;
 pub use error::{ModelError, Result};

@@ -126,3 +126,34 @@ fn bidirectional_layers_add_word_to_node_attention() {
     let two = small().with_bidirectional(true).init(&dev).num_params();
     assert!(two > one);
 }
+
+#[test]
+fn ndarray_and_flex_agree() {
+    use me_model::DeviceKind;
+    let c = small();
+    let (a, b) = (
+        DeviceKind::Ndarray.device(false),
+        DeviceKind::Flex.device(false),
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("a.safetensors");
+    me_model::io::save_safetensors(&c.init(&a), &c, &path).unwrap();
+    let (ma, _) = me_model::io::load_safetensors(&path, &a).unwrap();
+    let (mb, _) = me_model::io::load_safetensors(&path, &b).unwrap();
+    let run = |m: &me_model::Agent, dev: &Device| -> Vec<f32> {
+        let (ids, mask) = word_batch(50, 2, 7, dev);
+        to_vec(me_model::lang::BertEncoder::mean_pool(
+            m.encode_language(ids, mask.clone()),
+            mask,
+        ))
+    };
+    let (x, y) = (run(&ma, &a), run(&mb, &b));
+    let worst = x
+        .iter()
+        .zip(&y)
+        .map(|(p, q)| (p - q).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-4, "ndarray vs flex: {worst}");
+    assert_eq!(DeviceKind::parse("flex"), Some(DeviceKind::Flex));
+    assert_eq!(DeviceKind::parse("cuda"), None);
+}
