@@ -2,7 +2,7 @@
 //! node tokens, `n_x` cross-modal layers and the heads.
 
 use crate::cross::{CrossModalConfig, CrossModalLayer};
-use crate::heads::{ExplorationHead, FfnConfig, GroundingHead, ScalarHead};
+use crate::heads::{ExplorationHead, FfnConfig, GroundingConfig, GroundingHead, ScalarHead};
 use crate::lang::{BertConfig, BertEncoder};
 use crate::node::{NodeEmbedding, NodeEmbeddingConfig};
 use crate::pano::{PanoEncoder, PanoEncoderConfig};
@@ -93,7 +93,7 @@ impl AgentConfig {
             critic: ScalarHead {
                 ffn: ffn.init(device),
             },
-            grounding: GroundingHead::new(d, device),
+            grounding: GroundingConfig::new(d).init(device),
         }
     }
 }

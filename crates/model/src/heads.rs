@@ -102,16 +102,23 @@ pub struct GroundingHead {
     pub ffn: Ffn,
 }
 
-impl GroundingHead {
-    pub fn new(hidden: usize, device: &Device) -> Self {
+#[derive(Config, Debug)]
+pub struct GroundingConfig {
+    pub hidden: usize,
+}
+
+impl GroundingConfig {
+    pub fn init(&self, device: &Device) -> GroundingHead {
         GroundingHead {
-            category: EmbeddingConfig::new(OBJECT_CATEGORIES, hidden).init(device),
-            geometry: LinearConfig::new(OBJECT_GEOMETRY_DIM, hidden).init(device),
-            norm: LayerNormConfig::new(hidden).init(device),
-            ffn: FfnConfig::new(hidden).init(device),
+            category: EmbeddingConfig::new(OBJECT_CATEGORIES, self.hidden).init(device),
+            geometry: LinearConfig::new(OBJECT_GEOMETRY_DIM, self.hidden).init(device),
+            norm: LayerNormConfig::new(self.hidden).init(device),
+            ffn: FfnConfig::new(self.hidden).init(device),
         }
     }
+}
 
+impl GroundingHead {
     /// `state`: the current node's `[B, D]`; `categories`: `[B, O]`; `geometry`: `[B, O, 7]`;
     /// `mask`: `[B, O]`. Returns masked logits `[B, O]`.
     pub fn forward(
