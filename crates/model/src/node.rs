@@ -6,7 +6,7 @@ use burn::nn::{Embedding, EmbeddingConfig, LayerNorm, LayerNormConfig, Linear, L
 use burn::prelude::*;
 
 /// Location encoding relative to the current node: sin/cos heading, sin/cos elevation,
-/// straight distance / 30, map distance / 30, steps since the visit / 10.
+/// straight distance / 30, map distance / 30, map hops / 10 (built by `me-train`'s map).
 pub const LOCATION_DIM: usize = 7;
 
 #[derive(Config, Debug, PartialEq)]
