@@ -8,8 +8,8 @@ use crate::error::{ModelError, Result};
 use burn::module::Module;
 use burn::prelude::*;
 use burn::store::{
-    ApplyResult, BurnToPyTorchAdapter, BurnpackStore, ModuleSnapshot, PyTorchToBurnAdapter,
-    SafetensorsStore,
+    ApplyResult, BurnToPyTorchAdapter, BurnpackStore, ModuleSnapshot, ModuleStore,
+    PyTorchToBurnAdapter, SafetensorsStore,
 };
 use std::path::Path;
 
@@ -38,6 +38,29 @@ pub fn check_apply(path: &Path, r: &ApplyResult, ignorable: fn(&str) -> bool) ->
             problems: problems.join("\n"),
         })
     }
+}
+
+/// Loads `store` (read from `path`) into `module`: every tensor must be present and fit, and
+/// every tensor of the file must be used unless `ignorable`.
+pub fn load_store<M: ModuleSnapshot, P: ModuleStore>(
+    module: &mut M,
+    path: &Path,
+    store: &mut P,
+    ignorable: fn(&str) -> bool,
+) -> Result<()>
+where
+    P::Error: std::fmt::Display,
+{
+    if !path.exists() {
+        return Err(ModelError::Invalid(format!(
+            "{} does not exist",
+            path.display()
+        )));
+    }
+    let r = module
+        .load_from(store)
+        .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())))?;
+    check_apply(path, &r, ignorable)
 }
 
 /// Writes the agent's weights and config; atomic (temporary file, then rename).
@@ -97,21 +120,14 @@ pub fn read_config(path: &Path) -> Result<AgentConfig> {
 
 /// Loads weights into an existing agent; every tensor must be present and fit.
 pub fn load_weights(agent: &mut Agent, path: &Path) -> Result<()> {
-    if !path.exists() {
-        return Err(ModelError::Invalid(format!(
-            "{} does not exist",
-            path.display()
-        )));
+    if path.exists() {
+        read_metadata(path)?;
     }
-    read_metadata(path)?;
     let mut store = SafetensorsStore::from_file(path)
         .with_from_adapter(PyTorchToBurnAdapter)
         .allow_partial(true)
         .validate(true);
-    let r = agent
-        .load_from(&mut store)
-        .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())))?;
-    check_apply(path, &r, |_| false)
+    load_store(agent, path, &mut store, |_| false)
 }
 
 /// Builds the agent its file describes and loads its weights.
@@ -134,19 +150,10 @@ pub fn save_checkpoint(agent: &Agent, path: &Path) -> Result<()> {
 
 /// Loads a `.bpk` checkpoint written by [`save_checkpoint`] into an agent of the same config.
 pub fn load_checkpoint(agent: &mut Agent, path: &Path) -> Result<()> {
-    if !path.exists() {
-        return Err(ModelError::Invalid(format!(
-            "{} does not exist",
-            path.display()
-        )));
-    }
     let mut store = BurnpackStore::from_file(path)
         .allow_partial(true)
         .validate(true);
-    let r = agent
-        .load_from(&mut store)
-        .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())))?;
-    check_apply(path, &r, |_| false)
+    load_store(agent, path, &mut store, |_| false)
 }
 
 /// Number of scalar parameters.

@@ -8,7 +8,7 @@ use crate::layer::{EncoderLayer, EncoderLayerConfig};
 use burn::module::Module;
 use burn::nn::{Dropout, DropoutConfig, Embedding, EmbeddingConfig, LayerNorm, LayerNormConfig};
 use burn::prelude::*;
-use burn::store::{KeyRemapper, ModuleSnapshot, PyTorchToBurnAdapter, SafetensorsStore};
+use burn::store::{KeyRemapper, PyTorchToBurnAdapter, SafetensorsStore};
 use burn::tensor::Bool;
 use std::path::Path;
 
@@ -168,12 +168,6 @@ impl BertEncoder {
     /// weights. Fails, listing them, on missing or unexpected tensors and shape or dtype
     /// mismatches; the pooler and `position_ids` are ignored.
     pub fn load_hf_safetensors(&mut self, path: &Path) -> crate::Result<()> {
-        if !path.exists() {
-            return Err(ModelError::Invalid(format!(
-                "{} does not exist",
-                path.display()
-            )));
-        }
         let remap = KeyRemapper::from_patterns(HF_NAMES.to_vec())
             .map_err(|e| ModelError::Invalid(format!("name patterns: {e}")))?;
         let mut store = SafetensorsStore::from_file(path)
@@ -181,9 +175,6 @@ impl BertEncoder {
             .remap(remap)
             .allow_partial(true)
             .validate(true);
-        let result = self
-            .load_from(&mut store)
-            .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())))?;
-        crate::io::check_apply(path, &result, ignorable)
+        crate::io::load_store(self, path, &mut store, ignorable)
     }
 }
