@@ -74,6 +74,11 @@ impl TopoMap {
         self.nodes.is_empty()
     }
 
+    /// Every map node, in the order they entered the map.
+    pub fn nodes(&self) -> impl Iterator<Item = &MapNode> {
+        self.nodes.iter()
+    }
+
     pub fn node(&self, graph_node: usize) -> Option<&MapNode> {
         self.index.get(&graph_node).map(|&i| &self.nodes[i])
     }
