@@ -1,0 +1,251 @@
+//! Run configuration (`meta-explore train --config configs/X.toml`): typed sections with
+//! defaults, unknown keys rejected with the file and the key named. Sec. 4 of the paper gives
+//! the defaults' sources where it has them.
+
+use crate::exploit::ExploitPolicy;
+use me_env::synth::SynthConfig;
+use me_model::DeviceKind;
+use me_sos::SosConfig;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunConfig {
+    /// The one seed of the run: data order, sampling, dropout, weight initialisation.
+    pub seed: u64,
+    pub data: DataConfig,
+    pub model: ModelConfig,
+    pub sos: SosConfig,
+    pub train: TrainConfig,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DataConfig {
+    /// Data directory; none = the built-in synthetic world (`synth`).
+    pub dir: Option<PathBuf>,
+    /// r2r, reverie or soon.
+    pub dataset: String,
+    pub train_split: String,
+    pub val_splits: Vec<String>,
+    /// Per-view features: `objects` (from the REVERIE boxes) or `file` (`feature_file`).
+    pub features: String,
+    pub feature_file: Option<PathBuf>,
+    pub synth: SynthConfig,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ModelConfig {
+    pub device: DeviceKind,
+    /// `minilm`: the pretrained MiniLM-L6 language encoder from `pretrained`; `small`: a small
+    /// encoder trained from scratch with `tokenizer` (the synthetic demo).
+    pub size: String,
+    /// Folder with `model.safetensors`, `config.json` and `tokenizer.json` (size `minilm`).
+    pub pretrained: Option<PathBuf>,
+    /// `tokenizer.json` (size `small`).
+    pub tokenizer: PathBuf,
+    /// Cross-modal layers `n_x` and panorama layers `n_pano`.
+    pub cross_layers: usize,
+    pub pano_layers: usize,
+    pub max_words: usize,
+    pub dropout: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LossWeights {
+    pub mode: f64,
+    pub progress: f64,
+    pub corr: f64,
+    pub il: f64,
+    pub og: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    pub iters: usize,
+    pub batch_size: usize,
+    pub lr: f64,
+    pub warmup_iters: usize,
+    pub weight_decay: f64,
+    /// Global gradient-norm clip.
+    pub grad_clip: f64,
+    /// Step budget `T` per episode (exploitation steps count too).
+    pub max_steps: usize,
+    /// DAgger: weight of the teacher-forced rollout; the student rollout samples.
+    pub ml_weight: f64,
+    pub loss: LossWeights,
+    /// A2C finetuning after `iters` DAgger iterations.
+    pub a2c_iters: usize,
+    pub gamma: f64,
+    pub entropy: f64,
+    pub exploit: ExploitPolicy,
+    pub checkpoint_every: usize,
+    pub out: PathBuf,
+}
+
+impl Default for DataConfig {
+    fn default() -> Self {
+        DataConfig {
+            dir: None,
+            dataset: "r2r".into(),
+            train_split: "train".into(),
+            val_splits: vec!["val_seen".into(), "val_unseen".into()],
+            features: "objects".into(),
+            feature_file: None,
+            synth: SynthConfig::default(),
+        }
+    }
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        ModelConfig {
+            device: DeviceKind::Ndarray,
+            size: "small".into(),
+            pretrained: None,
+            tokenizer: PathBuf::from("configs/synth_tokenizer.json"),
+            cross_layers: 4,
+            pano_layers: 2,
+            max_words: 80,
+            dropout: 0.1,
+        }
+    }
+}
+
+impl Default for LossWeights {
+    fn default() -> Self {
+        LossWeights {
+            mode: 1.0,
+            progress: 1.0,
+            corr: 1.0,
+            il: 1.0,
+            og: 1.0,
+        }
+    }
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            iters: 1000,
+            batch_size: 8,
+            lr: 1e-4,
+            warmup_iters: 100,
+            weight_decay: 0.01,
+            grad_clip: 2.0,
+            max_steps: 15,
+            ml_weight: 0.2,
+            loss: LossWeights::default(),
+            a2c_iters: 0,
+            gamma: 0.9,
+            entropy: 0.01,
+            exploit: ExploitPolicy::Spectral,
+            checkpoint_every: 200,
+            out: PathBuf::from("checkpoints/run"),
+        }
+    }
+}
+
+/// A config that cannot be used: the file and what is wrong, with the key.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {msg}")]
+pub struct ConfigError {
+    pub file: String,
+    pub msg: String,
+}
+
+impl RunConfig {
+    pub fn from_toml(text: &str, file: &Path) -> Result<Self, ConfigError> {
+        let err = |msg: String| ConfigError {
+            file: file.display().to_string(),
+            msg,
+        };
+        let c: RunConfig = toml::from_str(text).map_err(|e| err(e.to_string()))?;
+        c.validate().map_err(err)?;
+        Ok(c)
+    }
+
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            file: path.display().to_string(),
+            msg: e.to_string(),
+        })?;
+        Self::from_toml(&text, path)
+    }
+
+    /// Values no run can use, named by key.
+    pub fn validate(&self) -> Result<(), String> {
+        if me_env::Dataset::parse(&self.data.dataset).is_none() {
+            return Err(format!(
+                "data.dataset = {:?}: use r2r, reverie or soon",
+                self.data.dataset
+            ));
+        }
+        match (self.data.features.as_str(), &self.data.feature_file) {
+            ("objects", _) | ("file", Some(_)) => {}
+            ("file", None) => return Err("data.features = \"file\" needs data.feature_file".into()),
+            (f, _) => return Err(format!("data.features = {f:?}: use objects or file")),
+        }
+        match (self.model.size.as_str(), &self.model.pretrained) {
+            ("small", _) | ("minilm", Some(_)) => {}
+            ("minilm", None) => return Err("model.size = \"minilm\" needs model.pretrained".into()),
+            (s, _) => return Err(format!("model.size = {s:?}: use small or minilm")),
+        }
+        let t = &self.train;
+        if t.batch_size == 0 || t.max_steps == 0 {
+            return Err("train.batch_size and train.max_steps must be > 0".into());
+        }
+        if !(t.lr > 0.0 && t.lr.is_finite()) {
+            return Err(format!("train.lr = {} must be a positive number", t.lr));
+        }
+        if !(0.0..=1.0).contains(&t.ml_weight) || !(0.0..=1.0).contains(&t.gamma) {
+            return Err("train.ml_weight and train.gamma must lie in [0, 1]".into());
+        }
+        self.sos.validate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<RunConfig, ConfigError> {
+        RunConfig::from_toml(text, Path::new("configs/x.toml"))
+    }
+
+    #[test]
+    fn defaults_and_overrides() {
+        let c =
+            parse("seed = 3\n[train]\nlr = 5e-5\nexploit = \"homing\"\n[sos]\neta = 16\n").unwrap();
+        assert_eq!(c.seed, 3);
+        assert_eq!(c.train.lr, 5e-5);
+        assert_eq!(c.train.exploit, ExploitPolicy::Homing);
+        assert_eq!(c.sos.eta, 16);
+        assert_eq!(c.train.batch_size, TrainConfig::default().batch_size);
+        assert_eq!(parse("").unwrap(), RunConfig::default());
+    }
+
+    #[test]
+    fn unknown_keys_and_wrong_types_name_the_file_and_key() {
+        let e = parse("[train]\nlrr = 1e-4\n").unwrap_err().to_string();
+        assert!(e.contains("configs/x.toml") && e.contains("lrr"), "{e}");
+        let e = parse("[sos]\nboxes = \"lidar\"\n").unwrap_err().to_string();
+        assert!(e.contains("lidar") || e.contains("boxes"), "{e}");
+        let e = parse("[train]\nbatch_size = \"eight\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("batch_size"), "{e}");
+        let e = parse("[model]\nsize = \"minilm\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("model.pretrained"), "{e}");
+        let e = parse("[data]\nsynth = { seeds = 3 }\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("seeds"), "{e}");
+    }
+}
