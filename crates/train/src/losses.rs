@@ -1,0 +1,117 @@
+//! The training losses of Sec. 3.4 (DESIGN.md 5) as tensor functions, each a scalar `[1]`.
+
+use burn::prelude::*;
+use burn::tensor::activation::log_softmax;
+use burn::tensor::TensorData;
+
+/// `L_IL`: cross-entropy of the (masked) exploration logits `[B, N]` against the expert's
+/// tokens `[B]`, averaged over the batch.
+pub fn imitation_loss(logits: Tensor<2>, targets: Tensor<1, Int>) -> Tensor<1> {
+    let b = logits.dims()[0];
+    let logp = log_softmax(logits, 1).gather(1, targets.reshape([b, 1]));
+    logp.neg().mean()
+}
+
+/// `L_mode`: binary cross-entropy of `P_explore` `[B]` against `gt` `[B]` (1 on the
+/// ground-truth path, else 0).
+pub fn mode_loss(p_explore: Tensor<1>, gt: Tensor<1>) -> Tensor<1> {
+    let p = p_explore.clamp(1e-6, 1.0 - 1e-6);
+    let one = gt.clone().neg().add_scalar(1.0);
+    (gt * p.clone().log() + one * p.neg().add_scalar(1.0).log())
+        .neg()
+        .mean()
+}
+
+/// The progress target `1 - d_t / d_0`, clipped to `[0, 1]`.
+pub fn progress_target(d_t: f64, d_0: f64) -> f32 {
+    if d_0 <= 0.0 {
+        return 1.0;
+    }
+    (1.0 - d_t / d_0).clamp(0.0, 1.0) as f32
+}
+
+/// `L_progress`: mean squared error of the progress estimate `[B]`.
+pub fn progress_loss(pred: Tensor<1>, target: Tensor<1>) -> Tensor<1> {
+    (pred - target).powi_scalar(2).mean()
+}
+
+/// The word a visited node should attend: node `i` of `n` in visit order -> word
+/// `floor((i + 0.5) * L / n)` of the `L` real words (the identity stretched to `n x L`).
+pub fn monotonic_word(i: usize, n: usize, words: usize) -> usize {
+    (((i as f64 + 0.5) * words as f64 / n as f64).floor() as usize).min(words.saturating_sub(1))
+}
+
+/// `L_corr`: L1 between the node->word attention of the visited nodes (mean over heads; rows
+/// are already normalised by the softmax) and the monotonic target, averaged over the
+/// visited rows. `attn`: `[B, h, N, L]`; `visited[b]`: token indices of the visited nodes in
+/// visit order; `words[b]`: real (unpadded) words of item `b`.
+pub fn correlation_loss(attn: Tensor<4>, visited: &[Vec<usize>], words: &[usize]) -> Tensor<1> {
+    let [b, _, n, l] = attn.dims();
+    let device = attn.device();
+    let mean = attn.mean_dim(1).reshape([b, n, l]);
+    let mut target = vec![0.0f32; b * n * l];
+    let mut mask = vec![0.0f32; b * n * l];
+    let mut rows = 0usize;
+    for (i, rows_i) in visited.iter().enumerate() {
+        for (k, &tok) in rows_i.iter().enumerate() {
+            let w = monotonic_word(k, rows_i.len(), words[i]);
+            target[(i * n + tok) * l + w] = 1.0;
+            mask[(i * n + tok) * l..(i * n + tok + 1) * l].fill(1.0);
+            rows += 1;
+        }
+    }
+    let t = Tensor::<3>::from_data(TensorData::new(target, [b, n, l]), &device);
+    let m = Tensor::<3>::from_data(TensorData::new(mask, [b, n, l]), &device);
+    ((mean - t).abs() * m).sum().div_scalar(rows.max(1) as f32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[allow(deprecated)]
+    fn dev() -> Device {
+        Device::ndarray()
+    }
+
+    fn scalar(t: Tensor<1>) -> f64 {
+        t.into_scalar::<f32>() as f64
+    }
+
+    #[test]
+    fn cross_entropies_by_hand() {
+        let d = dev();
+        // logits (0, ln 3): p(token 1) = 3/4 -> -ln(3/4).
+        let logits = Tensor::<2>::from_floats([[0.0, 3.0f32.ln()]], &d);
+        let t = Tensor::<1, Int>::from_data(TensorData::new(vec![1i64], [1]), &d);
+        assert!((scalar(imitation_loss(logits, t)) - (4.0f64 / 3.0).ln()).abs() < 1e-5);
+        // BCE: p = 0.8 with gt 1 and p = 0.3 with gt 0 -> (-ln 0.8 - ln 0.7) / 2.
+        let p = Tensor::<1>::from_floats([0.8, 0.3], &d);
+        let gt = Tensor::<1>::from_floats([1.0, 0.0], &d);
+        let want = -(0.8f64.ln() + 0.7f64.ln()) / 2.0;
+        assert!((scalar(mode_loss(p, gt)) - want).abs() < 1e-5);
+        let mse = progress_loss(
+            Tensor::from_floats([0.5, 1.0], &d),
+            Tensor::from_floats([1.0, 1.0], &d),
+        );
+        assert!((scalar(mse) - 0.125).abs() < 1e-6);
+        assert_eq!(progress_target(3.0, 12.0), 0.75);
+        assert_eq!(progress_target(20.0, 12.0), 0.0);
+    }
+
+    #[test]
+    fn correlation_loss_is_zero_on_the_target_and_known_on_uniform_attention() {
+        let d = dev();
+        // One item, 1 head, 3 tokens (stop, two visited), 4 words all real.
+        assert_eq!((monotonic_word(0, 2, 4), monotonic_word(1, 2, 4)), (1, 3));
+        let mut perfect = vec![0.0f32; 3 * 4];
+        perfect[4 + 1] = 1.0;
+        perfect[2 * 4 + 3] = 1.0;
+        let a = Tensor::<4>::from_data(TensorData::new(perfect, [1, 1, 3, 4]), &d);
+        let visited = vec![vec![1, 2]];
+        assert!(scalar(correlation_loss(a, &visited, &[4])).abs() < 1e-7);
+        // Uniform rows: |1/4 - 1| + 3 * 1/4 = 1.5 per row.
+        let a = Tensor::<4>::from_data(TensorData::new(vec![0.25f32; 12], [1, 1, 3, 4]), &d);
+        assert!((scalar(correlation_loss(a, &visited, &[4])) - 1.5).abs() < 1e-6);
+    }
+}
