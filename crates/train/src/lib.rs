@@ -1,9 +1,13 @@
 //! `me-train`: the Meta-Explore agent and everything that joins the environment, the Scene
-//! Object Spectrum and the model. So far: the topological map ([`map`]) and its
-//! tensors ([`batch`]), the typed run config ([`config`]), the DAgger expert ([`expert`]), the exploitation policies' local-goal
-//! search ([`exploit`]), the losses ([`losses`]), viewpoint spectra
-//! ([`spectra`]) and the navigation score analysis of the supplementary's Fig. 7
-//! ([`nav_analysis`]).
+//! Object Spectrum and the model. So far:
+//!
+//! - [`map`]: the topological map; [`batch`]: maps padded into the model's step input.
+//! - [`config`]: the typed run config; [`expert`]: DAgger labels; [`losses`]: Sec. 3.4 losses.
+//! - [`exploit`]: the exploitation policies' local-goal search (Algorithm 1).
+//! - [`spectra`]: viewpoint SOS from the environment's boxes; [`nav_analysis`] and
+//!   [`augment`]: the supplementary's Fig. 7; [`plot`]: SVG charts.
+//!
+//! Still to come (issue 4): the episode loop, DAgger and A2C training, evaluation.
 
 pub mod augment;
 pub mod batch;
