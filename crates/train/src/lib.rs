@@ -2,7 +2,8 @@
 //! Object Spectrum and the model. So far:
 //!
 //! - [`map`]: the topological map; [`batch`]: maps padded into the model's step input.
-//! - [`config`]: the typed run config; [`expert`]: DAgger labels; [`losses`]: Sec. 3.4 losses.
+//! - [`config`]: the typed run config; [`expert`]: DAgger labels; [`losses`]: Sec. 3.4 losses;
+//!   [`optim`]: global-norm clipping and the learning-rate schedule.
 //! - [`exploit`]: the exploitation policies' local-goal search (Algorithm 1).
 //! - [`spectra`]: viewpoint SOS from the environment's boxes; [`nav_analysis`] and
 //!   [`augment`]: the supplementary's Fig. 7; [`plot`]: SVG charts.
@@ -17,5 +18,6 @@ pub mod exploit;
 pub mod losses;
 pub mod map;
 pub mod nav_analysis;
+pub mod optim;
 pub mod plot;
 pub mod spectra;
