@@ -3,7 +3,7 @@
 //!
 //! - [`map`]: the topological map; [`batch`]: maps padded into the model's step input.
 //! - [`config`]: the typed run config; [`expert`]: DAgger labels; [`losses`]: Sec. 3.4 losses;
-//!   [`optim`]: global-norm clipping and the learning-rate schedule.
+//!   [`optim`]: global-norm clipping and the learning-rate schedule; [`rl`]: A2C rewards.
 //! - [`exploit`]: the exploitation policies' local-goal search (Algorithm 1).
 //! - [`spectra`]: viewpoint SOS from the environment's boxes; [`nav_analysis`] and
 //!   [`augment`]: the supplementary's Fig. 7; [`plot`]: SVG charts.
@@ -20,4 +20,5 @@ pub mod map;
 pub mod nav_analysis;
 pub mod optim;
 pub mod plot;
+pub mod rl;
 pub mod spectra;
