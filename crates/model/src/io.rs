@@ -93,16 +93,35 @@ pub fn save_safetensors(agent: &Agent, config: &AgentConfig, path: &Path) -> Res
     std::fs::rename(&tmp, path).map_err(|e| ModelError::io(path, e))
 }
 
-/// The metadata of a safetensors file (header only).
+/// The metadata of a safetensors file, reading only its header (not the tensors).
 pub fn read_metadata(path: &Path) -> Result<std::collections::HashMap<String, String>> {
-    let bytes = std::fs::read(path).map_err(|e| ModelError::io(path, e))?;
-    let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| {
+    use std::io::Read;
+    let bad = |msg: String| {
         ModelError::Invalid(format!(
-            "{}: not a valid safetensors file: {e}",
+            "{}: not a valid safetensors file: {msg}",
             path.display()
         ))
-    })?;
-    Ok(meta.metadata().clone().unwrap_or_default())
+    };
+    let mut f = std::fs::File::open(path).map_err(|e| ModelError::io(path, e))?;
+    let file_len = f.metadata().map_err(|e| ModelError::io(path, e))?.len();
+    let mut len = [0u8; 8];
+    f.read_exact(&mut len)
+        .map_err(|_| bad("shorter than its 8-byte header length".into()))?;
+    let n = u64::from_le_bytes(len);
+    if n > file_len.saturating_sub(8) || n > 100_000_000 {
+        return Err(bad(format!("header length {n} does not fit the file")));
+    }
+    let mut header = vec![0u8; n as usize];
+    f.read_exact(&mut header).map_err(|e| bad(e.to_string()))?;
+    let v: serde_json::Value = serde_json::from_slice(&header).map_err(|e| bad(e.to_string()))?;
+    Ok(v.get("__metadata__")
+        .and_then(|m| m.as_object())
+        .map(|m| {
+            m.iter()
+                .filter_map(|(k, v)| Some((k.clone(), v.as_str()?.to_string())))
+                .collect()
+        })
+        .unwrap_or_default())
 }
 
 /// The config embedded in an exported agent.

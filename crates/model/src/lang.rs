@@ -132,7 +132,7 @@ impl BertEncoder {
     /// `ids`: `[B, L]` token ids; `mask`: `[B, L]`, true for real tokens. Returns `[B, L, D]`.
     /// Padding positions get zero attention from every token.
     pub fn forward(&self, ids: Tensor<2, Int>, mask: Tensor<2, Bool>) -> Tensor<3> {
-        let [b, l] = ids.dims();
+        let l = ids.dims()[1];
         let d = self.norm.gamma.dims()[0];
         let pos = self
             .position
@@ -152,7 +152,6 @@ impl BertEncoder {
         for layer in &self.layers {
             x = layer.forward(x, Some(bias.clone())).0;
         }
-        let _ = b;
         x
     }
 

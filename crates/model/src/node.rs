@@ -50,14 +50,13 @@ impl NodeEmbedding {
         location: Tensor<3>,
         steps: Tensor<2, Int>,
     ) -> Tensor<3> {
-        let [b, n, d] = visual.dims();
+        let [_, n, d] = visual.dims();
         let device = visual.device();
         // Slot 0 carries the stop embedding instead of a visual one.
         let is_stop: Vec<f32> = (0..n).map(|i| if i == 0 { 1.0 } else { 0.0 }).collect();
         let is_stop = Tensor::<1>::from_floats(is_stop.as_slice(), &device).reshape([1, n, 1]);
         let stop = self.stop.val().reshape([1, 1, d]);
         let vis = visual * is_stop.clone().neg().add_scalar(1.0) + stop * is_stop;
-        let _ = b;
         self.norm
             .forward(vis + self.location.forward(location) + self.step.forward(steps))
     }

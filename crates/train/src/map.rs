@@ -170,19 +170,29 @@ impl TopoMap {
 
     /// Shortest path inside the map between two graph nodes (both ends included).
     pub fn shortest_path(&self, from: usize, to: usize) -> Option<Vec<usize>> {
-        let (&a, &b) = (self.index.get(&from)?, self.index.get(&to)?);
+        self.shortest_paths_from(from).remove(&to)
+    }
+
+    /// Shortest paths inside the map from `from` to every node it reaches (both ends
+    /// included), keyed by graph node; one all-pairs pass for all of them.
+    pub fn shortest_paths_from(&self, from: usize) -> HashMap<usize, Vec<usize>> {
+        let Some(&a) = self.index.get(&from) else {
+            return HashMap::new();
+        };
         let (_, _, next) = self.all_pairs();
         let n = self.nodes.len();
-        if next[a * n + b] == usize::MAX {
-            return None;
-        }
-        let mut path = vec![self.nodes[a].node];
-        let mut cur = a;
-        while cur != b {
-            cur = next[cur * n + b];
-            path.push(self.nodes[cur].node);
-        }
-        Some(path)
+        (0..n)
+            .filter(|&b| next[a * n + b] != usize::MAX)
+            .map(|b| {
+                let mut path = vec![self.nodes[a].node];
+                let mut cur = a;
+                while cur != b {
+                    cur = next[cur * n + b];
+                    path.push(self.nodes[cur].node);
+                }
+                (self.nodes[b].node, path)
+            })
+            .collect()
     }
 
     /// The node tokens `[stop] + visited (in visit order) + observed` at `current` with the
