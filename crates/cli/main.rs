@@ -6,6 +6,7 @@ mod bench_model;
 mod bench_sos;
 mod data;
 mod features;
+mod run;
 mod score;
 mod table;
 
@@ -41,6 +42,20 @@ pub struct DataArgs {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Train the Meta-Explore agent: DAgger (teacher + sampled student rollouts, expert labels,
+    /// mode demonstrations with detours), then A2C finetuning. Writes checkpoints, best.bpk
+    /// (by the selection split's SPL) and metrics.jsonl to the run folder.
+    ///
+    /// Zero setup: `meta-explore train --config configs/demo.toml` (synthetic world, < 5 min).
+    /// Real data: `meta-explore train --config configs/r2r.toml --data-dir DIR`.
+    /// `--resume` continues a run from its last checkpoint with the optimiser state.
+    Train(run::TrainArgs),
+    /// Evaluate a checkpoint on splits with an exploitation policy (or `--exploit all`, the
+    /// paper's Table 3). Writes metrics JSON, leaderboard predictions, per-episode trajectories
+    /// (mode, P_explore, progress, local goals with scores) and eval.md; prints the table.
+    Eval(run::EvalArgs),
+    /// Export a run checkpoint as safetensors (PyTorch conventions, config in the metadata).
+    Export(run::ExportArgs),
     /// Validate a data directory, or write the synthetic world to disk.
     Data {
         #[command(subcommand)]
@@ -79,6 +94,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Data { command } => data::run(command),
+        Command::Train(a) => run::train_cmd(a),
+        Command::Eval(a) => run::eval_cmd(a),
+        Command::Export(a) => run::export_cmd(a),
         Command::Score(a) => score::score(a),
         Command::Baseline(a) => score::baseline(a),
         Command::Bench { command } => bench::run(command),

@@ -112,6 +112,11 @@ impl BatchEnv {
         self.states[i].node
     }
 
+    /// Episode `i` has stopped.
+    pub fn is_done(&self, i: usize) -> bool {
+        self.states[i].done
+    }
+
     pub fn all_done(&self) -> bool {
         self.states.iter().all(|s| s.done)
     }

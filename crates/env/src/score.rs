@@ -199,7 +199,7 @@ pub fn score_episode(world: &World, ep: &Episode, pred: &Prediction) -> Result<E
 }
 
 /// Means over a split: lengths in metres, rates and SPL-like scores in percent.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Summary {
     pub episodes: usize,
     pub tl: f64,

@@ -167,6 +167,18 @@ pub fn save_checkpoint(agent: &Agent, path: &Path) -> Result<()> {
         .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())))
 }
 
+/// The bytes of a `.bpk` checkpoint (for callers that write files atomically themselves).
+pub fn checkpoint_bytes(agent: &Agent) -> Result<Vec<u8>> {
+    let mut store = BurnpackStore::from_bytes(None);
+    agent
+        .save_into(&mut store)
+        .map_err(|e| ModelError::Invalid(format!("checkpoint: {e}")))?;
+    let bytes = store
+        .get_bytes()
+        .map_err(|e| ModelError::Invalid(format!("checkpoint: {e}")))?;
+    Ok(bytes.to_vec())
+}
+
 /// Loads a `.bpk` checkpoint written by [`save_checkpoint`] into an agent of the same config.
 pub fn load_checkpoint(agent: &mut Agent, path: &Path) -> Result<()> {
     let mut store = BurnpackStore::from_file(path)

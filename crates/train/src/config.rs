@@ -23,7 +23,10 @@ pub struct RunConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DataConfig {
-    /// Data directory; none = the built-in synthetic world (`synth`).
+    /// `synth`: the built-in synthetic world (section `synth`); `dir`: a data directory from
+    /// `dir`, `--data-dir` or `METAEXPLORE_DATA`.
+    pub world: String,
+    /// Data directory (world `dir`); `--data-dir` overrides it.
     pub dir: Option<PathBuf>,
     /// r2r, reverie or soon.
     pub dataset: String,
@@ -51,6 +54,9 @@ pub struct ModelConfig {
     pub pano_layers: usize,
     pub max_words: usize,
     pub dropout: f64,
+    /// Keep the language encoder's weights fixed (the pretrained MiniLM): much cheaper
+    /// backward and optimiser steps.
+    pub freeze_language: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -83,13 +89,27 @@ pub struct TrainConfig {
     pub gamma: f64,
     pub entropy: f64,
     pub exploit: ExploitPolicy,
+    /// Teacher rollouts leave the ground-truth path at a step with this probability
+    /// (mode-selector demonstrations).
+    pub detour: f64,
+    /// Weights to start from (`.bpk` of a run or exported `.safetensors`), e.g. the DAgger
+    /// checkpoint that A2C finetunes.
+    pub init: Option<PathBuf>,
+    /// Checkpoint (and evaluate the val splits) every this many iterations.
     pub checkpoint_every: usize,
+    /// Episodes per val split evaluated during training (0 = all; `eval` always runs all).
+    pub eval_episodes: usize,
+    pub eval_batch: usize,
+    /// The split whose SPL picks `best.bpk`.
+    pub select_split: String,
+    /// Run folder: checkpoints, metrics.jsonl, eval outputs.
     pub out: PathBuf,
 }
 
 impl Default for DataConfig {
     fn default() -> Self {
         DataConfig {
+            world: "synth".into(),
             dir: None,
             dataset: "r2r".into(),
             train_split: "train".into(),
@@ -112,6 +132,7 @@ impl Default for ModelConfig {
             pano_layers: 2,
             max_words: 80,
             dropout: 0.1,
+            freeze_language: false,
         }
     }
 }
@@ -144,7 +165,12 @@ impl Default for TrainConfig {
             gamma: 0.9,
             entropy: 0.01,
             exploit: ExploitPolicy::Spectral,
+            detour: 0.2,
+            init: None,
             checkpoint_every: 200,
+            eval_episodes: 0,
+            eval_batch: 16,
+            select_split: "val_unseen".into(),
             out: PathBuf::from("checkpoints/run"),
         }
     }
@@ -185,6 +211,9 @@ impl RunConfig {
                 self.data.dataset
             ));
         }
+        if !matches!(self.data.world.as_str(), "synth" | "dir") {
+            return Err(format!("data.world = {:?}: use synth or dir", self.data.world));
+        }
         match (self.data.features.as_str(), &self.data.feature_file) {
             ("objects", _) | ("file", Some(_)) => {}
             ("file", None) => return Err("data.features = \"file\" needs data.feature_file".into()),
@@ -196,8 +225,14 @@ impl RunConfig {
             (s, _) => return Err(format!("model.size = {s:?}: use small or minilm")),
         }
         let t = &self.train;
-        if t.batch_size == 0 || t.max_steps == 0 {
-            return Err("train.batch_size and train.max_steps must be > 0".into());
+        if t.batch_size == 0 || t.max_steps == 0 || t.eval_batch == 0 {
+            return Err("train.batch_size, train.eval_batch and train.max_steps must be > 0".into());
+        }
+        if t.checkpoint_every == 0 {
+            return Err("train.checkpoint_every must be > 0".into());
+        }
+        if !(0.0..=1.0).contains(&t.detour) {
+            return Err(format!("train.detour = {} must lie in [0, 1]", t.detour));
         }
         if !(t.lr > 0.0 && t.lr.is_finite()) {
             return Err(format!("train.lr = {} must be a positive number", t.lr));

@@ -12,13 +12,22 @@
 
 pub mod augment;
 pub mod batch;
+pub mod checkpoint;
 pub mod config;
+pub mod error;
+pub mod evaluate;
 pub mod expert;
 pub mod exploit;
 pub mod losses;
 pub mod map;
 pub mod nav_analysis;
+pub mod objective;
 pub mod optim;
 pub mod plot;
+pub mod record;
 pub mod rl;
+pub mod rollout;
+pub mod setup;
 pub mod spectra;
+pub mod trainer;
+pub mod views;

@@ -1,0 +1,344 @@
+//! `train`, `eval` and `export`: the product's main job (issue 4).
+
+use crate::table;
+use anyhow::{anyhow, Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use me_env::io::write_atomic;
+use me_train::config::RunConfig;
+use me_train::evaluate::evaluate;
+use me_train::exploit::ExploitPolicy;
+use me_train::setup::Setup;
+use me_train::trainer::{load_any, train, TrainHooks};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// The config file and the few overrides people change.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ConfigArgs {
+    /// Run config (TOML), e.g. configs/demo.toml. Unknown keys are rejected.
+    #[arg(long, value_name = "FILE")]
+    pub config: PathBuf,
+    /// Data directory for configs with `data.world = "dir"` (else METAEXPLORE_DATA, else the
+    /// config's `data.dir`).
+    #[arg(long, value_name = "DIR")]
+    pub data_dir: Option<PathBuf>,
+    /// Override `seed`.
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Run folder (overrides `train.out`): checkpoints, best.bpk, metrics.jsonl.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Override `train.iters` (DAgger iterations).
+    #[arg(long)]
+    pub iters: Option<usize>,
+    /// Override `train.a2c_iters`.
+    #[arg(long)]
+    pub a2c_iters: Option<usize>,
+    /// Continue the run in the run folder from its last checkpoint (optimiser state too).
+    #[arg(long)]
+    pub resume: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Weights: a run's `.bpk` (iter-*.bpk, best.bpk) or an exported `.safetensors`.
+    #[arg(long, value_name = "FILE")]
+    pub checkpoint: PathBuf,
+    /// Comma-separated splits.
+    #[arg(long, default_value = "val_seen,val_unseen")]
+    pub split: String,
+    /// Exploitation policy: none, homing, jump, random, spatial, spectral, oracle, or `all`
+    /// (the paper's Table 3 layout). Default: the config's `train.exploit`.
+    #[arg(long)]
+    pub exploit: Option<String>,
+    /// Output folder (default: `eval/` beside the checkpoint).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print the metrics JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ExportArgs {
+    /// A run's `.bpk` checkpoint; its folder's agent.json gives the architecture.
+    #[arg(long, value_name = "FILE")]
+    pub checkpoint: PathBuf,
+    /// Output `.safetensors` (PyTorch conventions, config JSON in the metadata).
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+}
+
+/// Loads the config and applies the overrides.
+pub fn load_config(a: &ConfigArgs) -> Result<RunConfig> {
+    let mut c = RunConfig::load(&a.config)?;
+    if let Some(s) = a.seed {
+        c.seed = s;
+    }
+    match c.data.world.as_str() {
+        "dir" => {
+            let env = std::env::var_os("METAEXPLORE_DATA").map(PathBuf::from);
+            c.data.dir = a.data_dir.clone().or(env).or(c.data.dir.take());
+        }
+        _ if a.data_dir.is_some() => {
+            return Err(anyhow!(
+                "{}: data.world = \"synth\" (the built-in synthetic world); --data-dir applies to \
+                 configs with data.world = \"dir\"",
+                a.config.display()
+            ))
+        }
+        _ => {}
+    }
+    Ok(c)
+}
+
+pub fn open_setup(c: RunConfig) -> Result<Setup> {
+    let sp = crate::spinner("loading");
+    let s = Setup::open(c, &|m| sp.set_message(m.to_string()))?;
+    sp.finish_and_clear();
+    Ok(s)
+}
+
+struct Bars {
+    main: ProgressBar,
+}
+
+impl TrainHooks for Bars {
+    fn phase(&self, msg: &str) {
+        self.main.set_message(msg.to_string());
+    }
+    fn iteration(&self, log: &Value) {
+        self.main.inc(1);
+        self.main.set_message(format!(
+            "{} loss {:.3} train SR {:.0}",
+            log["phase"].as_str().unwrap_or(""),
+            log["total"].as_f64().unwrap_or(f64::NAN),
+            log["train_sr"].as_f64().unwrap_or(f64::NAN)
+        ));
+    }
+    fn eval_progress(&self, split: &str, done: usize, total: usize) {
+        self.main
+            .set_message(format!("evaluating {split} {done}/{total}"));
+    }
+}
+
+pub fn train_cmd(a: TrainArgs) -> Result<ExitCode> {
+    let mut c = load_config(&a.config)?;
+    if let Some(o) = a.out {
+        c.train.out = o;
+    }
+    if let Some(i) = a.iters {
+        c.train.iters = i;
+    }
+    if let Some(i) = a.a2c_iters {
+        c.train.a2c_iters = i;
+    }
+    c.validate().map_err(|e| anyhow!("{}: {e}", a.config.config.display()))?;
+    let total = (c.train.iters + c.train.a2c_iters) as u64;
+    let setup = open_setup(c)?;
+    let main = ProgressBar::new(total);
+    main.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} it [{elapsed} < {eta}] {msg}").unwrap(),
+    );
+    let report = train(&setup, a.resume, &Bars { main: main.clone() })?;
+    main.finish_and_clear();
+    let out = &setup.config.train.out;
+    eprintln!(
+        "trained {} iterations in {:.0} s -> {}",
+        report.iters,
+        report.seconds,
+        out.display()
+    );
+    if let (Some(spl), Some(it)) = (report.best_spl, report.best_iter) {
+        eprintln!(
+            "best {} SPL {spl:.2} at iteration {it} (best.bpk)",
+            setup.config.train.select_split
+        );
+    }
+    for v in &report.last_eval {
+        let s: me_env::score::Summary = serde_json::from_value(v["metrics"].clone())?;
+        crate::score::print_summary(v["split"].as_str().unwrap_or(""), &s, false)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+const TABLE3: [ExploitPolicy; 7] = [
+    ExploitPolicy::Oracle,
+    ExploitPolicy::Random,
+    ExploitPolicy::Homing,
+    ExploitPolicy::Spatial,
+    ExploitPolicy::Spectral,
+    ExploitPolicy::None,
+    ExploitPolicy::Jump,
+];
+
+fn policy_name(p: ExploitPolicy) -> String {
+    serde_json::to_value(p)
+        .ok()
+        .and_then(|v| v.as_str().map(String::from))
+        .unwrap_or_default()
+}
+
+pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
+    let c = load_config(&a.config)?;
+    let policies: Vec<ExploitPolicy> = match a.exploit.as_deref() {
+        None => vec![c.train.exploit],
+        Some("all") => TABLE3.to_vec(),
+        Some(p) => vec![serde_json::from_value(json!(p)).map_err(|_| {
+            anyhow!("--exploit {p}: use none, homing, jump, random, spatial, spectral, oracle or all")
+        })?],
+    };
+    if !a.checkpoint.is_file() {
+        return Err(anyhow!("{}: no such checkpoint", a.checkpoint.display()));
+    }
+    let setup = open_setup(c)?;
+    let device = setup.config.model.device.device(false);
+    let mut agent = setup.agent.init(&device);
+    load_any(&mut agent, &a.checkpoint)
+        .with_context(|| format!("loading {}", a.checkpoint.display()))?;
+    let out = a.out.clone().unwrap_or_else(|| {
+        a.checkpoint
+            .parent()
+            .unwrap_or(Path::new("."))
+            .join("eval")
+    });
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let splits: Vec<&str> = a.split.split(',').map(str::trim).collect();
+    let mut all = Vec::new();
+    for split in &splits {
+        let eps = setup.episodes(split)?;
+        let infos = setup.prepare(&eps)?;
+        for &p in &policies {
+            let name = policy_name(p);
+            let pb = ProgressBar::new(eps.len() as u64);
+            pb.set_style(
+                ProgressStyle::with_template("{bar:30} {pos}/{len} episodes [{eta}] {msg}")
+                    .unwrap(),
+            );
+            pb.set_message(format!("{split} {name}"));
+            let t0 = std::time::Instant::now();
+            let r = evaluate(
+                &setup,
+                &agent,
+                &device,
+                &eps,
+                &infos,
+                p,
+                setup.config.train.eval_batch,
+                setup.config.seed,
+                &|n| pb.inc(n as u64),
+            )?;
+            pb.finish_and_clear();
+            let secs = t0.elapsed().as_secs_f64();
+            let stem = out.join(format!("{split}.{name}"));
+            let preds = serde_json::to_string(&r.predictions)?;
+            write_atomic(&stem.with_extension("predictions.json"), preds.as_bytes())?;
+            let lines: String = r
+                .records
+                .iter()
+                .map(|x| serde_json::to_string(x).map(|s| s + "\n"))
+                .collect::<Result<_, _>>()?;
+            write_atomic(&stem.with_extension("episodes.jsonl"), lines.as_bytes())?;
+            let metrics = r.scored.as_ref().map(|(s, _)| s);
+            let entry = json!({
+                "split": split, "exploit": name, "episodes": eps.len(),
+                "seconds": secs, "metrics": metrics,
+                "checkpoint": a.checkpoint.display().to_string(),
+            });
+            write_atomic(
+                &stem.with_extension("metrics.json"),
+                serde_json::to_string_pretty(&entry)?.as_bytes(),
+            )?;
+            all.push(entry);
+        }
+    }
+    let md = eval_table(&all, setup.dataset == me_env::Dataset::Reverie);
+    write_atomic(&out.join("eval.md"), md.as_bytes())?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&all)?);
+    } else {
+        print!("{md}");
+        eprintln!("wrote predictions, episodes and metrics to {}", out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Table 3's layout: one row per policy, the metric columns of each split side by side.
+fn eval_table(all: &[Value], reverie: bool) -> String {
+    let cols: &[&str] = if reverie {
+        &["sr", "spl", "rgs", "rgspl", "osr", "tl"]
+    } else {
+        &["sr", "spl", "osr", "tl", "ne"]
+    };
+    let mut splits: Vec<&str> = Vec::new();
+    let mut policies: Vec<&str> = Vec::new();
+    for e in all {
+        let s = e["split"].as_str().unwrap_or("");
+        let p = e["exploit"].as_str().unwrap_or("");
+        if !splits.contains(&s) {
+            splits.push(s);
+        }
+        if !policies.contains(&p) {
+            policies.push(p);
+        }
+    }
+    let mut header = vec!["exploit".to_string()];
+    for s in &splits {
+        header.extend(cols.iter().map(|c| format!("{s} {}", c.to_uppercase())));
+    }
+    header.push("episodes/s".into());
+    let rows: Vec<Vec<String>> = policies
+        .iter()
+        .map(|p| {
+            let mut row = vec![p.to_string()];
+            let (mut n, mut secs) = (0.0, 0.0);
+            for s in &splits {
+                let e = all
+                    .iter()
+                    .find(|e| e["split"] == *s && e["exploit"] == *p);
+                for c in cols {
+                    row.push(
+                        e.and_then(|e| e["metrics"][c].as_f64())
+                            .map_or("-".into(), table::num),
+                    );
+                }
+                if let Some(e) = e {
+                    n += e["episodes"].as_f64().unwrap_or(0.0);
+                    secs += e["seconds"].as_f64().unwrap_or(0.0);
+                }
+            }
+            row.push(format!("{:.1}", n / secs.max(1e-9)));
+            row
+        })
+        .collect();
+    let h: Vec<&str> = header.iter().map(String::as_str).collect();
+    table::render(&h, &rows)
+}
+
+pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {
+    let dir = a.checkpoint.parent().unwrap_or(Path::new("."));
+    let run = me_train::checkpoint::RunDir { root: dir.to_path_buf() };
+    let config = run.agent_config()?;
+    #[allow(deprecated)]
+    let device = burn::prelude::Device::ndarray();
+    let mut agent = config.init(&device);
+    me_model::io::load_checkpoint(&mut agent, &a.checkpoint)?;
+    let tmp = a.out.with_extension("partial.safetensors");
+    me_model::io::save_safetensors(&agent, &config, &tmp)?;
+    std::fs::rename(&tmp, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
+    eprintln!(
+        "exported {} parameters to {}",
+        me_model::io::parameter_count(&agent),
+        a.out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,116 @@
+//! A run folder (`checkpoints/<run>/`): the resolved config, the agent's architecture, the
+//! latest checkpoint with its optimiser state, the best one by the selection split's SPL, and
+//! `metrics.jsonl`. Every file is written to a temporary name and renamed, and `state.json`
+//! (which names the latest checkpoint) is replaced last: a run killed at any moment leaves
+//! the previous checkpoint loadable.
+
+use crate::error::{io_err, Result, TrainError};
+use burn::optim::ModuleOptimizer;
+use me_env::io::write_atomic;
+use me_model::io::{checkpoint_bytes, load_checkpoint};
+use me_model::{Agent, AgentConfig};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// `state.json`: where training stands.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunState {
+    /// Iterations done.
+    pub iter: usize,
+    /// Latest checkpoint and its optimiser state, relative to the run folder.
+    pub checkpoint: String,
+    pub optimizer: String,
+    /// Best selection-split SPL so far and the iteration that reached it.
+    pub best_spl: Option<f64>,
+    pub best_iter: Option<usize>,
+}
+
+pub struct RunDir {
+    pub root: PathBuf,
+}
+
+impl RunDir {
+    pub fn new(root: &Path) -> Result<Self> {
+        std::fs::create_dir_all(root).map_err(io_err(root))?;
+        Ok(RunDir {
+            root: root.to_path_buf(),
+        })
+    }
+
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.root.join(name)
+    }
+
+    pub fn state(&self) -> Result<Option<RunState>> {
+        let p = self.path("state.json");
+        if !p.exists() {
+            return Ok(None);
+        }
+        let text = std::fs::read_to_string(&p).map_err(io_err(&p))?;
+        serde_json::from_str(&text)
+            .map(Some)
+            .map_err(|e| TrainError::Invalid(format!("{}: {e}", p.display())))
+    }
+
+    pub fn write(&self, name: &str, bytes: &[u8]) -> Result<()> {
+        Ok(write_atomic(&self.path(name), bytes)?)
+    }
+
+    /// Saves the latest checkpoint, then points `state.json` at it, then removes the one
+    /// before.
+    pub fn save(&self, agent: &Agent, optim: &ModuleOptimizer, state: &RunState) -> Result<()> {
+        let old = self.state()?;
+        self.write(&state.checkpoint, &checkpoint_bytes(agent)?)?;
+        let opt = optim
+            .into_bytes()
+            .map_err(|e| TrainError::Invalid(format!("optimizer state: {e}")))?;
+        self.write(&state.optimizer, &opt)?;
+        let json = serde_json::to_string_pretty(state).expect("state serialises");
+        self.write("state.json", json.as_bytes())?;
+        if let Some(o) = old {
+            for f in [o.checkpoint, o.optimizer] {
+                if f != state.checkpoint && f != state.optimizer {
+                    let _ = std::fs::remove_file(self.path(&f));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Saves `best.bpk` (weights only).
+    pub fn save_best(&self, agent: &Agent) -> Result<()> {
+        self.write("best.bpk", &checkpoint_bytes(agent)?)
+    }
+
+    /// Loads the latest checkpoint and optimiser state into `agent` / `optim`.
+    pub fn resume(
+        &self,
+        agent: &mut Agent,
+        optim: ModuleOptimizer,
+    ) -> Result<(RunState, ModuleOptimizer)> {
+        let state = self.state()?.ok_or_else(|| {
+            TrainError::Invalid(format!(
+                "{}: no state.json, nothing to resume",
+                self.root.display()
+            ))
+        })?;
+        load_checkpoint(agent, &self.path(&state.checkpoint))?;
+        let p = self.path(&state.optimizer);
+        let optim = optim
+            .load(&p)
+            .map_err(|e| TrainError::Invalid(format!("{}: {e}", p.display())))?;
+        Ok((state, optim))
+    }
+
+    /// The agent architecture saved with the run.
+    pub fn agent_config(&self) -> Result<AgentConfig> {
+        let p = self.path("agent.json");
+        let text = std::fs::read_to_string(&p).map_err(io_err(&p))?;
+        serde_json::from_str(&text).map_err(|e| TrainError::Invalid(format!("{}: {e}", p.display())))
+    }
+}
+
+/// File names of the checkpoint after `iter` iterations.
+pub fn checkpoint_names(iter: usize) -> (String, String) {
+    (format!("iter-{iter:06}.bpk"), format!("iter-{iter:06}.optim.bpk"))
+}

@@ -1,0 +1,72 @@
+//! Evaluation on a split (issue 4, item 8): the agent of Algorithm 1 with greedy exploration
+//! and the chosen exploitation policy, scored with the standard metrics.
+
+use crate::error::Result;
+use crate::exploit::ExploitPolicy;
+use crate::record::EpisodeRecord;
+use crate::rollout::{rollout, Drive, RolloutOptions};
+use crate::setup::{EpisodeInfo, Setup};
+use burn::prelude::*;
+use me_env::batch::BatchEnv;
+use me_env::score::{score_split, EpisodeScore, Prediction, Summary};
+use me_env::Episode;
+use me_model::Agent;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+
+pub struct EvalOutput {
+    pub predictions: Vec<Prediction>,
+    pub records: Vec<EpisodeRecord>,
+    /// Scores, when the split has goals.
+    pub scored: Option<(Summary, Vec<EpisodeScore>)>,
+}
+
+/// Runs `agent` (in validation mode) over `episodes` in batches of `batch`; `tick(n)` after
+/// every batch of `n` episodes. The `random` policy draws from `seed`.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate(
+    setup: &Setup,
+    agent: &Agent,
+    device: &Device,
+    episodes: &[Episode],
+    infos: &[EpisodeInfo],
+    policy: ExploitPolicy,
+    batch: usize,
+    seed: u64,
+    tick: &dyn Fn(usize),
+) -> Result<EvalOutput> {
+    let opts = RolloutOptions {
+        drive: Drive::Argmax,
+        exploit: policy,
+        max_steps: setup.config.train.max_steps,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut predictions, mut records) = (Vec::new(), Vec::new());
+    for (eps, inf) in episodes.chunks(batch).zip(infos.chunks(batch)) {
+        let mut env = BatchEnv::new(
+            setup.loaded.world.clone(),
+            setup.features.clone(),
+            eps.to_vec(),
+        )?;
+        let r = rollout(agent, &mut env, inf, &setup.spectra, opts, &mut rng, device)?;
+        predictions.extend(env.predictions());
+        records.extend(r.records);
+        tick(eps.len());
+    }
+    let scored = if episodes.iter().all(Episode::has_goal) {
+        Some(score_split(
+            &setup.loaded.world,
+            episodes,
+            &predictions,
+            Path::new("<agent predictions>"),
+        )?)
+    } else {
+        None
+    };
+    Ok(EvalOutput {
+        predictions,
+        records,
+        scored,
+    })
+}

@@ -1,0 +1,240 @@
+//! The training objectives of Sec. 3.4 (DESIGN.md 5) over a finished [`Rollout`]: DAgger's
+//! `L_mode + L_progress + L_corr + L_IL (+ L_OG)` and A2C's
+//! `L_fine = L_mode + L_progress + L_RL + critic`. Sums over decisions, averaged per episode.
+
+use crate::config::LossWeights;
+use crate::losses::{correlation_loss, imitation_loss, mode_loss, progress_loss, progress_target};
+use crate::rl::{advantages, discounted_returns, step_reward};
+use crate::rollout::{host, DecisionStep, Rollout};
+use burn::prelude::*;
+use burn::tensor::activation::log_softmax;
+use burn::tensor::TensorData;
+use me_env::episode::{SuccessRule, SUCCESS_RADIUS};
+use std::collections::BTreeMap;
+
+/// A scalar objective `[1]` and its terms (unweighted, for the log).
+pub struct Objective {
+    pub total: Tensor<1>,
+    pub parts: BTreeMap<String, f64>,
+}
+
+fn floats(v: Vec<f32>, device: &Device) -> Tensor<1> {
+    let n = v.len();
+    Tensor::from_data(TensorData::new(v, [n]), device)
+}
+
+fn ints(v: Vec<i64>, device: &Device) -> Tensor<1, Int> {
+    let n = v.len();
+    Tensor::from_data(TensorData::new(v, [n]), device)
+}
+
+struct Acc {
+    sums: BTreeMap<String, Tensor<1>>,
+}
+
+impl Acc {
+    fn add(&mut self, name: &str, t: Tensor<1>) {
+        let e = self.sums.remove(name);
+        self.sums
+            .insert(name.into(), e.map_or(t.clone(), |s| s + t));
+    }
+
+    fn finish(self, weights: &[(&str, f64)]) -> Option<Objective> {
+        let mut total: Option<Tensor<1>> = None;
+        let mut parts = BTreeMap::new();
+        for (name, t) in self.sums {
+            let w = weights.iter().find(|(n, _)| *n == name).map_or(1.0, |x| x.1);
+            parts.insert(name, t.clone().into_scalar::<f32>() as f64);
+            let term = t.mul_scalar(w as f32);
+            total = Some(total.map_or(term.clone(), |s| s + term));
+        }
+        total.map(|total| Objective { total, parts })
+    }
+}
+
+/// The mode, progress and correlation terms of one decision step, each a mean over its rows
+/// scaled by `rows / batch`.
+fn shared_terms(acc: &mut Acc, d: &DecisionStep, d0: &[f64], batch: usize, device: &Device) {
+    let n = d.rows.len();
+    let frac = n as f32 / batch as f32;
+    let gt = floats(d.on_path.iter().map(|&x| x as u8 as f32).collect(), device);
+    acc.add("mode", mode_loss(d.out.p_explore(), gt).mul_scalar(frac));
+    let target = d
+        .rows
+        .iter()
+        .zip(&d.goal_distance)
+        .map(|(&i, &dt)| progress_target(dt, d0[i]))
+        .collect();
+    acc.add(
+        "progress",
+        progress_loss(d.out.progress.clone(), floats(target, device)).mul_scalar(frac),
+    );
+    if let Some(attn) = d.out.cross_attn.last() {
+        let visited: Vec<Vec<usize>> = d
+            .tokens
+            .iter()
+            .map(|t| (1..t.nodes.len()).filter(|&j| !t.allowed[j]).collect())
+            .collect();
+        let l = attn.dims()[3];
+        let words: Vec<usize> = d.words.iter().map(|&w| w.min(l)).collect();
+        acc.add(
+            "corr",
+            correlation_loss(attn.clone(), &visited, &words).mul_scalar(frac),
+        );
+    }
+}
+
+/// `L_IL` of the rows the expert labelled.
+fn imitation_term(d: &DecisionStep, batch: usize, device: &Device) -> Option<Tensor<1>> {
+    let rows: Vec<usize> = (0..d.rows.len()).filter(|&r| d.expert[r].is_some()).collect();
+    if rows.is_empty() {
+        return None;
+    }
+    let targets = ints(rows.iter().map(|&r| d.expert[r].unwrap() as i64).collect(), device);
+    let logits = d
+        .out
+        .logits
+        .clone()
+        .select(0, ints(rows.iter().map(|&r| r as i64).collect(), device));
+    Some(imitation_loss(logits, targets).mul_scalar(rows.len() as f32 / batch as f32))
+}
+
+/// DAgger's objective (DESIGN.md 5) of one rollout. `d0`: each episode's start distance.
+pub fn dagger_objective(
+    r: &Rollout,
+    w: &LossWeights,
+    d0: &[f64],
+    batch: usize,
+    device: &Device,
+) -> Option<Objective> {
+    let mut acc = Acc {
+        sums: BTreeMap::new(),
+    };
+    for d in &r.decisions {
+        shared_terms(&mut acc, d, d0, batch, device);
+        if let Some(t) = imitation_term(d, batch, device) {
+            acc.add("il", t);
+        }
+    }
+    acc.finish(
+        &[
+            ("mode", w.mode),
+            ("progress", w.progress),
+            ("corr", w.corr),
+            ("il", w.il),
+            ("og", w.og),
+        ],
+    )
+}
+
+/// Settings of the A2C objective.
+pub struct A2cSettings<'a> {
+    pub gamma: f64,
+    pub entropy: f64,
+    /// Weight `lambda` of the imitation term inside `L_RL`.
+    pub il: f64,
+    pub rules: &'a [SuccessRule],
+    pub weights: &'a LossWeights,
+}
+
+fn succeeds(rule: SuccessRule, d: f64) -> bool {
+    match rule {
+        SuccessRule::Radius => d <= SUCCESS_RADIUS,
+        SuccessRule::AtGoal => d <= 1e-9,
+    }
+}
+
+/// A2C's `L_fine` (DESIGN.md 5): rewards from geodesic progress between decisions and +-2 for
+/// the stop, discounted returns (0 after a stop or a budget cut), the critic as baseline.
+/// `parts` also holds the mean episode return, for the log.
+pub fn a2c_objective(
+    r: &Rollout,
+    s: &A2cSettings,
+    d0: &[f64],
+    batch: usize,
+    device: &Device,
+) -> Option<Objective> {
+    // Each episode's decisions in order: (step, row).
+    let mut by_ep: Vec<Vec<(usize, usize)>> = vec![Vec::new(); batch];
+    for (k, d) in r.decisions.iter().enumerate() {
+        for (row, &i) in d.rows.iter().enumerate() {
+            by_ep[i].push((k, row));
+        }
+    }
+    let values: Vec<Vec<f32>> = r
+        .decisions
+        .iter()
+        .map(|d| host(d.out.value.clone()))
+        .collect();
+    let mut adv = vec![Vec::new(); r.decisions.len()];
+    let mut ret = vec![Vec::new(); r.decisions.len()];
+    for (k, d) in r.decisions.iter().enumerate() {
+        adv[k] = vec![0.0f32; d.rows.len()];
+        ret[k] = vec![0.0f32; d.rows.len()];
+    }
+    let mut total_return = 0.0;
+    for (i, seq) in by_ep.iter().enumerate() {
+        let mut rewards = Vec::with_capacity(seq.len());
+        for (j, &(k, row)) in seq.iter().enumerate() {
+            let d = &r.decisions[k];
+            let here = d.goal_distance[row];
+            let stop = r.records[i].steps.get(j).is_some_and(|x| x.target.is_none());
+            let rw = if stop {
+                step_reward(here, here, Some(succeeds(s.rules[i], here)))
+            } else {
+                let next = seq
+                    .get(j + 1)
+                    .map_or(r.final_distance[i], |&(k2, r2)| r.decisions[k2].goal_distance[r2]);
+                step_reward(here, next, None)
+            };
+            rewards.push(rw);
+        }
+        let returns = discounted_returns(&rewards, s.gamma, 0.0);
+        total_return += returns.first().copied().unwrap_or(0.0);
+        let vals: Vec<f64> = seq.iter().map(|&(k, row)| values[k][row] as f64).collect();
+        for (j, a) in advantages(&returns, &vals).into_iter().enumerate() {
+            let (k, row) = seq[j];
+            adv[k][row] = a as f32;
+            ret[k][row] = returns[j] as f32;
+        }
+    }
+    let mut acc = Acc {
+        sums: BTreeMap::new(),
+    };
+    for (k, d) in r.decisions.iter().enumerate() {
+        shared_terms(&mut acc, d, d0, batch, device);
+        let frac = 1.0 / batch as f32;
+        let logp = log_softmax(d.out.logits.clone(), 1);
+        let rows: Vec<usize> = (0..d.rows.len()).filter(|&j| d.taken[j].is_some()).collect();
+        if !rows.is_empty() {
+            let sel = ints(rows.iter().map(|&j| j as i64).collect(), device);
+            let lp = logp.clone().select(0, sel);
+            let n = rows.len();
+            let acts = ints(rows.iter().map(|&j| d.taken[j].unwrap() as i64).collect(), device);
+            let taken = lp.clone().gather(1, acts.reshape([n, 1])).reshape([n]);
+            let a = floats(rows.iter().map(|&j| adv[k][j]).collect(), device);
+            acc.add("rl", (taken * a).sum().neg().mul_scalar(frac));
+            let p = lp.clone().exp();
+            let entropy = (p * lp).sum().neg();
+            acc.add("neg_entropy", entropy.mul_scalar(-frac));
+        }
+        let v = d.out.value.clone();
+        let target = floats(ret[k].clone(), device);
+        acc.add("critic", (v - target).powi_scalar(2).sum().mul_scalar(0.5 * frac));
+        if let Some(t) = imitation_term(d, batch, device) {
+            acc.add("il", t);
+        }
+    }
+    let mut o = acc.finish(
+        &[
+            ("mode", s.weights.mode),
+            ("progress", s.weights.progress),
+            ("corr", s.weights.corr),
+            ("il", s.il),
+            ("neg_entropy", s.entropy),
+        ],
+    )?;
+    o.parts
+        .insert("return".into(), total_return / batch.max(1) as f64);
+    Some(o)
+}

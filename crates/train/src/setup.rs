@@ -1,0 +1,180 @@
+//! Everything a run needs besides the network, built once from its [`RunConfig`]: the world
+//! and its episodes, per-view features, the tokenizer, the agent's architecture, the Scene
+//! Object Spectrum of every viewpoint and the reference SOS of every category (Sec. 3.3).
+
+use crate::config::RunConfig;
+use crate::error::{Result, TrainError};
+use crate::spectra::{build_stats, node_spectra, object_vocab, NodeSpectra, SpectrumMaker};
+use me_env::episode::Target;
+use me_env::features::{FeatureFile, FeatureSource};
+use me_env::source::Loaded;
+use me_env::{Dataset, Episode};
+use me_model::lang::BertConfig;
+use me_model::tokenizer::InstructionTokenizer;
+use me_model::AgentConfig;
+use me_sos::{ObjectVocab, Sos, TokenOrder};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+pub struct Setup {
+    pub config: RunConfig,
+    pub loaded: Loaded,
+    pub dataset: Dataset,
+    pub features: FeatureSource,
+    pub tokenizer: InstructionTokenizer,
+    pub agent: AgentConfig,
+    /// SOS of every viewpoint of every scan, by graph node.
+    pub spectra: NodeSpectra,
+    /// Reference SOS per mpcat40 category (`None`: no statistics for it).
+    pub references: Vec<Option<Sos>>,
+    pub vocab: ObjectVocab,
+}
+
+/// What the agent loop needs of an episode besides its observations.
+#[derive(Debug, Clone)]
+pub struct EpisodeInfo {
+    pub start: usize,
+    /// Goal nodes (empty on test splits).
+    pub goals: Vec<usize>,
+    /// Ground-truth path nodes (just the start on test splits).
+    pub path: Vec<usize>,
+    /// Instruction token ids.
+    pub tokens: Vec<u32>,
+    /// Reference SOS of the instruction's object tokens, in instruction order (Sec. 3.3).
+    pub references: Vec<Sos>,
+    /// REVERIE's target object id.
+    pub target_object: Option<String>,
+}
+
+impl EpisodeInfo {
+    /// Geodesic distance from `node` to the nearest goal (infinite without goals).
+    pub fn goal_distance(&self, g: &me_env::NavGraph, node: usize) -> f64 {
+        self.goals
+            .iter()
+            .map(|&t| g.dist(node, t))
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// A path of the config: relative paths resolve against the data directory when it holds
+/// them, else against the working directory.
+pub fn resolve(data_dir: Option<&Path>, p: &Path) -> PathBuf {
+    match data_dir {
+        Some(d) if p.is_relative() && d.join(p).exists() => d.join(p),
+        _ => p.to_path_buf(),
+    }
+}
+
+impl Setup {
+    /// Loads the world, features, tokenizer and spectra. `phase` announces slow steps.
+    pub fn open(config: RunConfig, phase: &dyn Fn(&str)) -> Result<Self> {
+        let dataset = Dataset::parse(&config.data.dataset)
+            .ok_or_else(|| TrainError::Invalid(format!("unknown dataset {}", config.data.dataset)))?;
+        let dir = match config.data.world.as_str() {
+            "dir" => Some(config.data.dir.as_deref().ok_or_else(|| {
+                TrainError::Invalid(
+                    "data.world = \"dir\" needs a data directory: pass --data-dir DIR or set \
+                     METAEXPLORE_DATA (scripts/fetch_data.sh fetches one)"
+                        .into(),
+                )
+            })?),
+            _ => None,
+        };
+        if let Some(d) = dir {
+            if !d.is_dir() {
+                return Err(TrainError::Invalid(format!(
+                    "data directory {} does not exist (see scripts/fetch_data.sh)",
+                    d.display()
+                )));
+            }
+        }
+        phase("loading the world");
+        let loaded = Loaded::open(dir, &config.data.synth, true)?;
+        let features = match (config.data.features.as_str(), &config.data.feature_file) {
+            ("file", Some(f)) => {
+                let f = resolve(dir, f);
+                FeatureSource::File(Arc::new(FeatureFile::open(&f)?))
+            }
+            _ => FeatureSource::Objects(loaded.world.annotations.clone()),
+        };
+        let m = &config.model;
+        let (tokenizer, lang) = match m.size.as_str() {
+            "minilm" => {
+                let p = resolve(dir, m.pretrained.as_deref().unwrap_or(Path::new("minilm-l6")));
+                let tok = InstructionTokenizer::from_file(&p.join("tokenizer.json"), m.max_words)?;
+                (tok, BertConfig::from_hf_json(&p.join("config.json"))?)
+            }
+            _ => {
+                let tok = InstructionTokenizer::from_file(&resolve(dir, &m.tokenizer), m.max_words)?;
+                let base = AgentConfig::small(tok.vocab_size()).lang;
+                (tok, base.with_max_position(m.max_words.max(128)))
+            }
+        };
+        let agent = AgentConfig::new(lang)
+            .with_view_dim(features.dim())
+            .with_pano_layers(m.pano_layers)
+            .with_cross_layers(m.cross_layers)
+            .with_max_steps((config.train.max_steps + 2).max(32))
+            .with_dropout(m.dropout);
+        phase("scene object spectra");
+        let world = &loaded.world;
+        let stats = build_stats(world, &loaded.train_scans()?, &config.sos);
+        let maker = SpectrumMaker::new(world, &config.sos, &stats);
+        let scans: Vec<String> = world.graphs.keys().cloned().collect();
+        let (spectra, _) = node_spectra(&maker, &scans, || {});
+        let mut ex = me_sos::SosExtractor::new(&config.sos);
+        let references = (0..=40u8)
+            .map(|k| me_sos::reference_sos(k, &stats, config.sos.reference, &mut ex))
+            .collect();
+        let vocab = object_vocab(world);
+        Ok(Setup {
+            config,
+            loaded,
+            dataset,
+            features,
+            tokenizer,
+            agent,
+            spectra,
+            references,
+            vocab,
+        })
+    }
+
+    pub fn episodes(&self, split: &str) -> Result<Vec<Episode>> {
+        Ok(self.loaded.episodes(self.dataset, split)?)
+    }
+
+    /// The loop's view of each episode: nodes, tokens, object references.
+    pub fn prepare(&self, episodes: &[Episode]) -> Result<Vec<EpisodeInfo>> {
+        let world = &self.loaded.world;
+        episodes
+            .iter()
+            .map(|e| {
+                let g = world.graph(&e.scan)?;
+                let node = |v: &String| g.require(v).map_err(TrainError::from);
+                let order = if e.dataset == Dataset::Soon {
+                    TokenOrder::ReversedSentences
+                } else {
+                    TokenOrder::Appearance
+                };
+                let references = self
+                    .vocab
+                    .object_tokens(&e.instruction, order)
+                    .iter()
+                    .filter_map(|t| self.references.get(t.category as usize).cloned().flatten())
+                    .collect();
+                Ok(EpisodeInfo {
+                    start: node(&e.path[0])?,
+                    goals: e.goals.iter().map(node).collect::<Result<_>>()?,
+                    path: e.path.iter().map(node).collect::<Result<_>>()?,
+                    tokens: self.tokenizer.encode(&e.instruction)?,
+                    references,
+                    target_object: match &e.target {
+                        Target::Object(o) => Some(o.clone()),
+                        _ => None,
+                    },
+                })
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,402 @@
+//! The training loop (Sec. 3.4, DESIGN.md 5): `train.iters` DAgger iterations (a teacher
+//! rollout weighted `ml_weight` plus a sampled student rollout labelled by the expert), then
+//! `train.a2c_iters` A2C iterations; AdamW with warm-up + linear decay and global-norm
+//! clipping; checkpoints, `best.bpk` and `metrics.jsonl` in the run folder.
+//!
+//! Determinism: iteration `i` draws its batch, its sampling and burn's dropout from seeds
+//! derived from (`seed`, `i`) only, so a resumed run repeats an uninterrupted one.
+
+use crate::checkpoint::{checkpoint_names, RunDir, RunState};
+use crate::error::{io_err, Result, TrainError};
+use crate::evaluate::evaluate;
+use crate::objective::{a2c_objective, dagger_objective, A2cSettings, Objective};
+use crate::optim::{clip_global_norm, learning_rate};
+use crate::rollout::{rollout, Drive, RolloutOptions};
+use crate::setup::{resolve, EpisodeInfo, Setup};
+use burn::module::Module;
+use burn::optim::{AdamWConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use me_env::baselines::id_hash;
+use me_env::batch::BatchEnv;
+use me_env::Episode;
+use me_model::Agent;
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde_json::{json, Value};
+use std::io::Write;
+use std::time::Instant;
+
+/// The seed of one purpose at one iteration.
+pub fn derived_seed(seed: u64, what: &str, i: usize) -> u64 {
+    id_hash(&format!("{seed}:{what}:{i}"))
+}
+
+/// What the caller sees of training, for progress bars.
+pub trait TrainHooks {
+    fn phase(&self, _msg: &str) {}
+    fn iteration(&self, _log: &Value) {}
+    fn eval_progress(&self, _split: &str, _done: usize, _total: usize) {}
+}
+
+pub struct NoHooks;
+impl TrainHooks for NoHooks {}
+
+/// The agent of a run's config, with pretrained / initial weights loaded and the language
+/// encoder frozen when configured.
+pub fn initial_agent(setup: &Setup, device: &Device) -> Result<Agent> {
+    let c = &setup.config;
+    let mut agent = setup.agent.init(device);
+    if c.model.size == "minilm" {
+        let dir = resolve(
+            c.data.dir.as_deref(),
+            c.model.pretrained.as_deref().unwrap_or("minilm-l6".as_ref()),
+        );
+        agent.lang.load_hf_safetensors(&dir.join("model.safetensors"))?;
+    }
+    if let Some(init) = &c.train.init {
+        load_any(&mut agent, init)?;
+    }
+    if c.model.freeze_language {
+        agent.lang = agent.lang.no_grad();
+    }
+    Ok(agent)
+}
+
+/// Loads weights from a run checkpoint (`.bpk`) or an exported `.safetensors`.
+pub fn load_any(agent: &mut Agent, path: &std::path::Path) -> Result<()> {
+    if path.extension().is_some_and(|e| e == "safetensors") {
+        me_model::io::load_weights(agent, path)?;
+    } else {
+        me_model::io::load_checkpoint(agent, path)?;
+    }
+    Ok(())
+}
+
+/// The `n` episodes evaluated during training: evenly spread over the split (all when 0).
+pub fn eval_subset(episodes: Vec<Episode>, n: usize) -> Vec<Episode> {
+    if n == 0 || n >= episodes.len() {
+        return episodes;
+    }
+    let step = episodes.len() as f64 / n as f64;
+    (0..n)
+        .map(|k| episodes[(k as f64 * step) as usize].clone())
+        .collect()
+}
+
+struct Batches {
+    n: usize,
+    seed: u64,
+    epoch: usize,
+    perm: Vec<usize>,
+}
+
+impl Batches {
+    /// Episode indices of iteration `it`: epoch-wise permutations seeded by (seed, epoch).
+    fn get(&mut self, it: usize, b: usize) -> Vec<usize> {
+        (it * b..(it + 1) * b)
+            .map(|g| {
+                let (e, pos) = (g / self.n, g % self.n);
+                if e != self.epoch || self.perm.is_empty() {
+                    self.perm = (0..self.n).collect();
+                    let mut rng = ChaCha8Rng::seed_from_u64(derived_seed(self.seed, "epoch", e));
+                    self.perm.shuffle(&mut rng);
+                    self.epoch = e;
+                }
+                self.perm[pos]
+            })
+            .collect()
+    }
+}
+
+/// Success rate (%) of final goal distances under each episode's rule.
+fn success_rate(eps: &[Episode], final_d: &[f64]) -> f64 {
+    let ok = eps
+        .iter()
+        .zip(final_d)
+        .filter(|(e, &d)| match e.rule {
+            me_env::episode::SuccessRule::Radius => d <= me_env::episode::SUCCESS_RADIUS,
+            me_env::episode::SuccessRule::AtGoal => d <= 1e-9,
+        })
+        .count();
+    100.0 * ok as f64 / eps.len().max(1) as f64
+}
+
+/// One iteration's rollouts and objective.
+fn iteration(
+    setup: &Setup,
+    agent: &Agent,
+    eps: &[Episode],
+    infos: &[EpisodeInfo],
+    it: usize,
+    device: &Device,
+) -> Result<(Objective, Value)> {
+    let c = &setup.config;
+    let t = &c.train;
+    let mut rng = ChaCha8Rng::seed_from_u64(derived_seed(c.seed, "rollout", it));
+    let b = eps.len();
+    let d0: Vec<f64> = eps
+        .iter()
+        .zip(infos)
+        .map(|(e, i)| {
+            setup
+                .loaded
+                .world
+                .graph(&e.scan)
+                .map_or(0.0, |g| i.goal_distance(g, i.start))
+        })
+        .collect();
+    let new_env = || BatchEnv::new(setup.loaded.world.clone(), setup.features.clone(), eps.to_vec());
+    let student = |rng: &mut ChaCha8Rng| -> Result<_> {
+        let mut env = new_env()?;
+        let opts = RolloutOptions {
+            drive: Drive::Sample,
+            exploit: t.exploit,
+            max_steps: t.max_steps,
+        };
+        rollout(agent, &mut env, infos, &setup.spectra, opts, rng, device)
+    };
+    let mut log = json!({ "iter": it + 1 });
+    let objective = if it < t.iters {
+        log["phase"] = "dagger".into();
+        let mut env = new_env()?;
+        let opts = RolloutOptions {
+            drive: Drive::Teacher { detour: t.detour },
+            exploit: t.exploit,
+            max_steps: t.max_steps,
+        };
+        let teacher = rollout(agent, &mut env, infos, &setup.spectra, opts, &mut rng, device)?;
+        let s = student(&mut rng)?;
+        log["train_sr"] = success_rate(eps, &s.final_distance).into();
+        let ot = dagger_objective(&teacher, &t.loss, &d0, b, device);
+        let os = dagger_objective(&s, &t.loss, &d0, b, device);
+        match (ot, os) {
+            (Some(a), Some(s)) => {
+                let mut parts = s.parts;
+                for (k, v) in a.parts {
+                    parts.insert(format!("teacher_{k}"), v);
+                }
+                Objective {
+                    total: a.total.mul_scalar(t.ml_weight as f32) + s.total,
+                    parts,
+                }
+            }
+            (Some(o), None) | (None, Some(o)) => o,
+            (None, None) => return Err(TrainError::Invalid("a rollout made no decision".into())),
+        }
+    } else {
+        log["phase"] = "a2c".into();
+        let s = student(&mut rng)?;
+        log["train_sr"] = success_rate(eps, &s.final_distance).into();
+        let rules: Vec<_> = eps.iter().map(|e| e.rule).collect();
+        let settings = A2cSettings {
+            gamma: t.gamma,
+            entropy: t.entropy,
+            il: t.loss.il,
+            rules: &rules,
+            weights: &t.loss,
+        };
+        a2c_objective(&s, &settings, &d0, b, device)
+            .ok_or_else(|| TrainError::Invalid("a rollout made no decision".into()))?
+    };
+    log["loss"] = json!(objective.parts);
+    Ok((objective, log))
+}
+
+/// Evaluates the val splits (subset of `train.eval_episodes`) with the configured policy.
+fn validate(
+    setup: &Setup,
+    agent: &Agent,
+    splits: &[(String, Vec<Episode>, Vec<EpisodeInfo>)],
+    it: usize,
+    hooks: &dyn TrainHooks,
+) -> Result<Vec<Value>> {
+    let c = &setup.config;
+    let device = c.model.device.device(false);
+    let valid = agent.valid();
+    let mut out = Vec::new();
+    for (split, eps, infos) in splits {
+        let done = std::cell::Cell::new(0);
+        let tick = |n: usize| {
+            done.set(done.get() + n);
+            hooks.eval_progress(split, done.get(), eps.len());
+        };
+        let r = evaluate(
+            setup,
+            &valid,
+            &device,
+            eps,
+            infos,
+            c.train.exploit,
+            c.train.eval_batch,
+            c.seed,
+            &tick,
+        )?;
+        if let Some((summary, _)) = r.scored {
+            out.push(json!({ "iter": it, "split": split, "metrics": summary }));
+        }
+    }
+    Ok(out)
+}
+
+/// Where a finished (or stopped) training run stands.
+pub struct TrainReport {
+    pub iters: usize,
+    pub best_spl: Option<f64>,
+    pub best_iter: Option<usize>,
+    pub last_eval: Vec<Value>,
+    pub seconds: f64,
+}
+
+fn append(path: &std::path::Path, lines: &[Value]) -> Result<()> {
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(io_err(path))?;
+    for l in lines {
+        writeln!(f, "{l}").map_err(io_err(path))?;
+    }
+    Ok(())
+}
+
+/// Keeps the log lines of iterations up to `iter` (a resumed run rewrites what followed).
+fn truncate_log(path: &std::path::Path, iter: usize) -> Result<()> {
+    if !path.exists() {
+        return Ok(());
+    }
+    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    let kept: String = text
+        .lines()
+        .filter(|l| {
+            serde_json::from_str::<Value>(l)
+                .ok()
+                .and_then(|v| v["iter"].as_u64())
+                .is_some_and(|i| i as usize <= iter)
+        })
+        .map(|l| format!("{l}\n"))
+        .collect();
+    Ok(me_env::io::write_atomic(path, kept.as_bytes())?)
+}
+
+/// Trains per the setup's config into its run folder; `resume` continues from the folder's
+/// last checkpoint.
+pub fn train(setup: &Setup, resume: bool, hooks: &dyn TrainHooks) -> Result<TrainReport> {
+    let c = &setup.config;
+    let t = &c.train;
+    let start = Instant::now();
+    let run = RunDir::new(&t.out)?;
+    let device = c.model.device.device(true);
+    device.seed(c.seed);
+    let mut agent = initial_agent(setup, &device)?;
+    let mut optim: ModuleOptimizer = AdamWConfig::new()
+        .with_weight_decay(t.weight_decay as f32)
+        .init();
+    let log_path = run.path("metrics.jsonl");
+    let config_text = toml::to_string(c).map_err(|e| TrainError::Invalid(e.to_string()))?;
+    let mut state = RunState {
+        iter: 0,
+        checkpoint: String::new(),
+        optimizer: String::new(),
+        best_spl: None,
+        best_iter: None,
+    };
+    if resume {
+        let saved = run.agent_config()?;
+        if saved != setup.agent {
+            return Err(TrainError::Invalid(format!(
+                "{}: the run was trained with another model architecture than this config's",
+                run.path("agent.json").display()
+            )));
+        }
+        let (s, o) = run.resume(&mut agent, optim)?;
+        optim = o;
+        state = s;
+        truncate_log(&log_path, state.iter)?;
+    } else {
+        if run.state()?.is_some() {
+            return Err(TrainError::Invalid(format!(
+                "{} already holds a run; pass --resume to continue it or choose another --out",
+                run.root.display()
+            )));
+        }
+        let _ = std::fs::remove_file(&log_path);
+        run.write("config.toml", config_text.as_bytes())?;
+        let agent_json = serde_json::to_string_pretty(&setup.agent).expect("config serialises");
+        run.write("agent.json", agent_json.as_bytes())?;
+    }
+    hooks.phase("preparing episodes");
+    let train_eps = setup.episodes(&c.data.train_split)?;
+    let train_infos = setup.prepare(&train_eps)?;
+    if train_eps.is_empty() {
+        return Err(TrainError::Invalid(format!("split {} has no episodes", c.data.train_split)));
+    }
+    let mut splits = Vec::new();
+    for s in &c.data.val_splits {
+        let eps = eval_subset(setup.episodes(s)?, t.eval_episodes);
+        let infos = setup.prepare(&eps)?;
+        splits.push((s.clone(), eps, infos));
+    }
+    let total = t.iters + t.a2c_iters;
+    let mut batches = Batches {
+        n: train_eps.len(),
+        seed: c.seed,
+        epoch: usize::MAX,
+        perm: Vec::new(),
+    };
+    let mut last_eval = Vec::new();
+    for it in state.iter..total {
+        let t0 = Instant::now();
+        device.seed(derived_seed(c.seed, "burn", it));
+        let idx = batches.get(it, t.batch_size);
+        let eps: Vec<Episode> = idx.iter().map(|&i| train_eps[i].clone()).collect();
+        let infos: Vec<EpisodeInfo> = idx.iter().map(|&i| train_infos[i].clone()).collect();
+        let (objective, mut log) = iteration(setup, &agent, &eps, &infos, it, &device)?;
+        let loss = objective.total.clone().into_scalar::<f32>();
+        if !loss.is_finite() {
+            return Err(TrainError::Invalid(format!(
+                "iteration {}: the loss is {loss}; lower train.lr",
+                it + 1
+            )));
+        }
+        let mut grads = GradientsParams::from_grads(objective.total.backward(), &agent);
+        let norm = clip_global_norm(&agent, &mut grads, t.grad_clip);
+        let lr = learning_rate(it, t.warmup_iters, total, t.lr);
+        agent = optim.step(lr, agent, grads);
+        log["lr"] = lr.into();
+        log["grad_norm"] = norm.into();
+        log["total"] = (loss as f64).into();
+        log["seconds"] = t0.elapsed().as_secs_f64().into();
+        hooks.iteration(&log);
+        append(&log_path, &[log])?;
+        let done = it + 1;
+        if done % t.checkpoint_every == 0 || done == total {
+            hooks.phase("evaluating");
+            last_eval = validate(setup, &agent, &splits, done, hooks)?;
+            if let Some(spl) = last_eval
+                .iter()
+                .find(|v| v["split"] == t.select_split.as_str())
+                .and_then(|v| v["metrics"]["spl"].as_f64())
+            {
+                if state.best_spl.is_none_or(|b| spl > b) {
+                    state.best_spl = Some(spl);
+                    state.best_iter = Some(done);
+                    run.save_best(&agent)?;
+                }
+            }
+            append(&log_path, &last_eval)?;
+            let (ck, op) = checkpoint_names(done);
+            state.iter = done;
+            state.checkpoint = ck;
+            state.optimizer = op;
+            run.save(&agent, &optim, &state)?;
+        }
+    }
+    Ok(TrainReport {
+        iters: state.iter,
+        best_spl: state.best_spl,
+        best_iter: state.best_iter,
+        last_eval,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
