@@ -62,6 +62,10 @@ pub enum BenchCommand {
         #[arg(long)]
         no_baseline: bool,
     },
+    /// Training throughput (episodes / navigation steps per second) and peak RSS of a run
+    /// config on ndarray (baseline) and flex, then eval throughput on a split, e.g.
+    /// `bench train --config configs/r2r.toml --data-dir DIR`.
+    Train(crate::bench_train::BenchTrainArgs),
 }
 
 fn script(name: &str) -> PathBuf {
@@ -95,6 +99,7 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
             python,
             no_baseline,
         } => crate::bench_model::run(repeat, &python, no_baseline),
+        BenchCommand::Train(a) => crate::bench_train::run(a),
     }
 }
 

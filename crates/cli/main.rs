@@ -4,8 +4,10 @@ mod analyze;
 mod bench;
 mod bench_model;
 mod bench_sos;
+mod bench_train;
 mod data;
 mod features;
+mod pictures;
 mod run;
 mod score;
 mod table;
@@ -56,6 +58,11 @@ enum Command {
     Eval(run::EvalArgs),
     /// Export a run checkpoint as safetensors (PyTorch conventions, config in the metadata).
     Export(run::ExportArgs),
+    /// Draw one evaluated episode's topological map (visited / observed nodes, trajectory,
+    /// local goals with their S_nav, ground truth) as SVG, like the paper's Fig. 9.
+    Viz(pictures::VizArgs),
+    /// Draw a run's training curves (loss, train SR, val SR / SPL) from metrics.jsonl as SVG.
+    Plot(pictures::PlotArgs),
     /// Validate a data directory, or write the synthetic world to disk.
     Data {
         #[command(subcommand)]
@@ -97,6 +104,8 @@ fn main() -> ExitCode {
         Command::Train(a) => run::train_cmd(a),
         Command::Eval(a) => run::eval_cmd(a),
         Command::Export(a) => run::export_cmd(a),
+        Command::Viz(a) => pictures::viz(a),
+        Command::Plot(a) => pictures::plot(a),
         Command::Score(a) => score::score(a),
         Command::Baseline(a) => score::baseline(a),
         Command::Bench { command } => bench::run(command),

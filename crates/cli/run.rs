@@ -44,6 +44,10 @@ pub struct TrainArgs {
     /// Continue the run in the run folder from its last checkpoint (optimiser state too).
     #[arg(long)]
     pub resume: bool,
+    /// Checkpoint and exit after this many iterations (time-boxed sessions; `--resume` later
+    /// continues the same schedule).
+    #[arg(long, value_name = "N")]
+    pub stop_after: Option<usize>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -142,14 +146,15 @@ pub fn train_cmd(a: TrainArgs) -> Result<ExitCode> {
     if let Some(i) = a.a2c_iters {
         c.train.a2c_iters = i;
     }
-    c.validate().map_err(|e| anyhow!("{}: {e}", a.config.config.display()))?;
+    c.validate()
+        .map_err(|e| anyhow!("{}: {e}", a.config.config.display()))?;
     let total = (c.train.iters + c.train.a2c_iters) as u64;
     let setup = open_setup(c)?;
     let main = ProgressBar::new(total);
     main.set_style(
         ProgressStyle::with_template("{bar:30} {pos}/{len} it [{elapsed} < {eta}] {msg}").unwrap(),
     );
-    let report = train(&setup, a.resume, &Bars { main: main.clone() })?;
+    let report = train(&setup, a.resume, a.stop_after, &Bars { main: main.clone() })?;
     main.finish_and_clear();
     let out = &setup.config.train.out;
     eprintln!(
@@ -194,7 +199,9 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
         None => vec![c.train.exploit],
         Some("all") => TABLE3.to_vec(),
         Some(p) => vec![serde_json::from_value(json!(p)).map_err(|_| {
-            anyhow!("--exploit {p}: use none, homing, jump, random, spatial, spectral, oracle or all")
+            anyhow!(
+                "--exploit {p}: use none, homing, jump, random, spatial, spectral, oracle or all"
+            )
         })?],
     };
     if !a.checkpoint.is_file() {
@@ -205,12 +212,10 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     let mut agent = setup.agent.init(&device);
     load_any(&mut agent, &a.checkpoint)
         .with_context(|| format!("loading {}", a.checkpoint.display()))?;
-    let out = a.out.clone().unwrap_or_else(|| {
-        a.checkpoint
-            .parent()
-            .unwrap_or(Path::new("."))
-            .join("eval")
-    });
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| a.checkpoint.parent().unwrap_or(Path::new(".")).join("eval"));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let splits: Vec<&str> = a.split.split(',').map(str::trim).collect();
     let mut all = Vec::new();
@@ -239,15 +244,15 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
             )?;
             pb.finish_and_clear();
             let secs = t0.elapsed().as_secs_f64();
-            let stem = out.join(format!("{split}.{name}"));
+            let file = |ext: &str| out.join(format!("{split}.{name}.{ext}"));
             let preds = serde_json::to_string(&r.predictions)?;
-            write_atomic(&stem.with_extension("predictions.json"), preds.as_bytes())?;
+            write_atomic(&file("predictions.json"), preds.as_bytes())?;
             let lines: String = r
                 .records
                 .iter()
                 .map(|x| serde_json::to_string(x).map(|s| s + "\n"))
                 .collect::<Result<_, _>>()?;
-            write_atomic(&stem.with_extension("episodes.jsonl"), lines.as_bytes())?;
+            write_atomic(&file("episodes.jsonl"), lines.as_bytes())?;
             let metrics = r.scored.as_ref().map(|(s, _)| s);
             let entry = json!({
                 "split": split, "exploit": name, "episodes": eps.len(),
@@ -255,7 +260,7 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
                 "checkpoint": a.checkpoint.display().to_string(),
             });
             write_atomic(
-                &stem.with_extension("metrics.json"),
+                &file("metrics.json"),
                 serde_json::to_string_pretty(&entry)?.as_bytes(),
             )?;
             all.push(entry);
@@ -267,7 +272,10 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&all)?);
     } else {
         print!("{md}");
-        eprintln!("wrote predictions, episodes and metrics to {}", out.display());
+        eprintln!(
+            "wrote predictions, episodes and metrics to {}",
+            out.display()
+        );
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -302,9 +310,7 @@ fn eval_table(all: &[Value], reverie: bool) -> String {
             let mut row = vec![p.to_string()];
             let (mut n, mut secs) = (0.0, 0.0);
             for s in &splits {
-                let e = all
-                    .iter()
-                    .find(|e| e["split"] == *s && e["exploit"] == *p);
+                let e = all.iter().find(|e| e["split"] == *s && e["exploit"] == *p);
                 for c in cols {
                     row.push(
                         e.and_then(|e| e["metrics"][c].as_f64())
@@ -326,7 +332,9 @@ fn eval_table(all: &[Value], reverie: bool) -> String {
 
 pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {
     let dir = a.checkpoint.parent().unwrap_or(Path::new("."));
-    let run = me_train::checkpoint::RunDir { root: dir.to_path_buf() };
+    let run = me_train::checkpoint::RunDir {
+        root: dir.to_path_buf(),
+    };
     let config = run.agent_config()?;
     #[allow(deprecated)]
     let device = burn::prelude::Device::ndarray();

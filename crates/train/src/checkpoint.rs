@@ -106,11 +106,15 @@ impl RunDir {
     pub fn agent_config(&self) -> Result<AgentConfig> {
         let p = self.path("agent.json");
         let text = std::fs::read_to_string(&p).map_err(io_err(&p))?;
-        serde_json::from_str(&text).map_err(|e| TrainError::Invalid(format!("{}: {e}", p.display())))
+        serde_json::from_str(&text)
+            .map_err(|e| TrainError::Invalid(format!("{}: {e}", p.display())))
     }
 }
 
 /// File names of the checkpoint after `iter` iterations.
 pub fn checkpoint_names(iter: usize) -> (String, String) {
-    (format!("iter-{iter:06}.bpk"), format!("iter-{iter:06}.optim.bpk"))
+    (
+        format!("iter-{iter:06}.bpk"),
+        format!("iter-{iter:06}.optim.bpk"),
+    )
 }

@@ -49,6 +49,11 @@ pub struct ModelConfig {
     pub pretrained: Option<PathBuf>,
     /// `tokenizer.json` (size `small`).
     pub tokenizer: PathBuf,
+    /// Size `small` only: width, attention heads and layers of the language encoder (the map
+    /// layers share width and heads; MiniLM fixes them at 384 / 12 / 6).
+    pub hidden: usize,
+    pub heads: usize,
+    pub lang_layers: usize,
     /// Cross-modal layers `n_x` and panorama layers `n_pano`.
     pub cross_layers: usize,
     pub pano_layers: usize,
@@ -83,6 +88,8 @@ pub struct TrainConfig {
     pub max_steps: usize,
     /// DAgger: weight of the teacher-forced rollout; the student rollout samples.
     pub ml_weight: f64,
+    /// DAgger: weight of the sampled student rollout (DUET: 1).
+    pub student_weight: f64,
     pub loss: LossWeights,
     /// A2C finetuning after `iters` DAgger iterations.
     pub a2c_iters: usize,
@@ -128,6 +135,9 @@ impl Default for ModelConfig {
             size: "small".into(),
             pretrained: None,
             tokenizer: PathBuf::from("configs/synth_tokenizer.json"),
+            hidden: 128,
+            heads: 4,
+            lang_layers: 2,
             cross_layers: 4,
             pano_layers: 2,
             max_words: 80,
@@ -160,6 +170,7 @@ impl Default for TrainConfig {
             grad_clip: 2.0,
             max_steps: 15,
             ml_weight: 0.2,
+            student_weight: 1.0,
             loss: LossWeights::default(),
             a2c_iters: 0,
             gamma: 0.9,
@@ -212,7 +223,10 @@ impl RunConfig {
             ));
         }
         if !matches!(self.data.world.as_str(), "synth" | "dir") {
-            return Err(format!("data.world = {:?}: use synth or dir", self.data.world));
+            return Err(format!(
+                "data.world = {:?}: use synth or dir",
+                self.data.world
+            ));
         }
         match (self.data.features.as_str(), &self.data.feature_file) {
             ("objects", _) | ("file", Some(_)) => {}
@@ -224,9 +238,18 @@ impl RunConfig {
             ("minilm", None) => return Err("model.size = \"minilm\" needs model.pretrained".into()),
             (s, _) => return Err(format!("model.size = {s:?}: use small or minilm")),
         }
+        let m = &self.model;
+        if m.hidden == 0 || m.heads == 0 || m.hidden % m.heads != 0 {
+            return Err(format!(
+                "model.hidden = {} must be a positive multiple of model.heads = {}",
+                m.hidden, m.heads
+            ));
+        }
         let t = &self.train;
         if t.batch_size == 0 || t.max_steps == 0 || t.eval_batch == 0 {
-            return Err("train.batch_size, train.eval_batch and train.max_steps must be > 0".into());
+            return Err(
+                "train.batch_size, train.eval_batch and train.max_steps must be > 0".into(),
+            );
         }
         if t.checkpoint_every == 0 {
             return Err("train.checkpoint_every must be > 0".into());

@@ -31,3 +31,4 @@ pub mod setup;
 pub mod spectra;
 pub mod trainer;
 pub mod views;
+pub mod viz;

@@ -25,6 +25,13 @@ pub struct MapNode {
     seen: usize,
 }
 
+impl MapNode {
+    /// Candidate views averaged into the embedding of an observed node.
+    pub fn seen(&self) -> usize {
+        self.seen
+    }
+}
+
 /// The map of one episode.
 #[derive(Debug, Clone)]
 pub struct TopoMap {

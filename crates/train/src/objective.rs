@@ -43,7 +43,10 @@ impl Acc {
         let mut total: Option<Tensor<1>> = None;
         let mut parts = BTreeMap::new();
         for (name, t) in self.sums {
-            let w = weights.iter().find(|(n, _)| *n == name).map_or(1.0, |x| x.1);
+            let w = weights
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map_or(1.0, |x| x.1);
             parts.insert(name, t.clone().into_scalar::<f32>() as f64);
             let term = t.mul_scalar(w as f32);
             total = Some(total.map_or(term.clone(), |s| s + term));
@@ -86,11 +89,16 @@ fn shared_terms(acc: &mut Acc, d: &DecisionStep, d0: &[f64], batch: usize, devic
 
 /// `L_IL` of the rows the expert labelled.
 fn imitation_term(d: &DecisionStep, batch: usize, device: &Device) -> Option<Tensor<1>> {
-    let rows: Vec<usize> = (0..d.rows.len()).filter(|&r| d.expert[r].is_some()).collect();
+    let rows: Vec<usize> = (0..d.rows.len())
+        .filter(|&r| d.expert[r].is_some())
+        .collect();
     if rows.is_empty() {
         return None;
     }
-    let targets = ints(rows.iter().map(|&r| d.expert[r].unwrap() as i64).collect(), device);
+    let targets = ints(
+        rows.iter().map(|&r| d.expert[r].unwrap() as i64).collect(),
+        device,
+    );
     let logits = d
         .out
         .logits
@@ -116,15 +124,13 @@ pub fn dagger_objective(
             acc.add("il", t);
         }
     }
-    acc.finish(
-        &[
-            ("mode", w.mode),
-            ("progress", w.progress),
-            ("corr", w.corr),
-            ("il", w.il),
-            ("og", w.og),
-        ],
-    )
+    acc.finish(&[
+        ("mode", w.mode),
+        ("progress", w.progress),
+        ("corr", w.corr),
+        ("il", w.il),
+        ("og", w.og),
+    ])
 }
 
 /// Settings of the A2C objective.
@@ -178,13 +184,16 @@ pub fn a2c_objective(
         for (j, &(k, row)) in seq.iter().enumerate() {
             let d = &r.decisions[k];
             let here = d.goal_distance[row];
-            let stop = r.records[i].steps.get(j).is_some_and(|x| x.target.is_none());
+            let stop = r.records[i]
+                .steps
+                .get(j)
+                .is_some_and(|x| x.target.is_none());
             let rw = if stop {
                 step_reward(here, here, Some(succeeds(s.rules[i], here)))
             } else {
-                let next = seq
-                    .get(j + 1)
-                    .map_or(r.final_distance[i], |&(k2, r2)| r.decisions[k2].goal_distance[r2]);
+                let next = seq.get(j + 1).map_or(r.final_distance[i], |&(k2, r2)| {
+                    r.decisions[k2].goal_distance[r2]
+                });
                 step_reward(here, next, None)
             };
             rewards.push(rw);
@@ -205,12 +214,17 @@ pub fn a2c_objective(
         shared_terms(&mut acc, d, d0, batch, device);
         let frac = 1.0 / batch as f32;
         let logp = log_softmax(d.out.logits.clone(), 1);
-        let rows: Vec<usize> = (0..d.rows.len()).filter(|&j| d.taken[j].is_some()).collect();
+        let rows: Vec<usize> = (0..d.rows.len())
+            .filter(|&j| d.taken[j].is_some())
+            .collect();
         if !rows.is_empty() {
             let sel = ints(rows.iter().map(|&j| j as i64).collect(), device);
             let lp = logp.clone().select(0, sel);
             let n = rows.len();
-            let acts = ints(rows.iter().map(|&j| d.taken[j].unwrap() as i64).collect(), device);
+            let acts = ints(
+                rows.iter().map(|&j| d.taken[j].unwrap() as i64).collect(),
+                device,
+            );
             let taken = lp.clone().gather(1, acts.reshape([n, 1])).reshape([n]);
             let a = floats(rows.iter().map(|&j| adv[k][j]).collect(), device);
             acc.add("rl", (taken * a).sum().neg().mul_scalar(frac));
@@ -220,20 +234,21 @@ pub fn a2c_objective(
         }
         let v = d.out.value.clone();
         let target = floats(ret[k].clone(), device);
-        acc.add("critic", (v - target).powi_scalar(2).sum().mul_scalar(0.5 * frac));
+        acc.add(
+            "critic",
+            (v - target).powi_scalar(2).sum().mul_scalar(0.5 * frac),
+        );
         if let Some(t) = imitation_term(d, batch, device) {
             acc.add("il", t);
         }
     }
-    let mut o = acc.finish(
-        &[
-            ("mode", s.weights.mode),
-            ("progress", s.weights.progress),
-            ("corr", s.weights.corr),
-            ("il", s.il),
-            ("neg_entropy", s.entropy),
-        ],
-    )?;
+    let mut o = acc.finish(&[
+        ("mode", s.weights.mode),
+        ("progress", s.weights.progress),
+        ("corr", s.weights.corr),
+        ("il", s.il),
+        ("neg_entropy", s.entropy),
+    ])?;
     o.parts
         .insert("return".into(), total_return / batch.max(1) as f64);
     Some(o)

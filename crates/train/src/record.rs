@@ -42,9 +42,11 @@ pub struct EpisodeRecord {
 impl EpisodeRecord {
     /// The local goals chosen, with their scores.
     pub fn local_goals(&self) -> impl Iterator<Item = (&str, f64)> {
-        self.steps.iter().filter_map(|s| match (&s.target, s.goal_score) {
-            (Some(t), Some(score)) if s.mode == Mode::Exploit => Some((t.as_str(), score)),
-            _ => None,
-        })
+        self.steps
+            .iter()
+            .filter_map(|s| match (&s.target, s.goal_score) {
+                (Some(t), Some(score)) if s.mode == Mode::Exploit => Some((t.as_str(), score)),
+                _ => None,
+            })
     }
 }

@@ -108,7 +108,12 @@ pub fn rollout(
     let max_embed = agent.nodes.step.weight.val().dims()[0];
     let batch = TokenBatch {
         ids: infos.iter().map(|i| i.tokens.clone()).collect(),
-        len: infos.iter().map(|i| i.tokens.len()).max().unwrap_or(1).max(1),
+        len: infos
+            .iter()
+            .map(|i| i.tokens.len())
+            .max()
+            .unwrap_or(1)
+            .max(1),
     };
     let (ids, _) = batch.tensors(device);
     let words_len: Vec<usize> = infos.iter().map(|i| i.tokens.len()).collect();
@@ -159,8 +164,7 @@ pub fn rollout(
             let refs: Vec<&Observation> = fresh.iter().map(|&k| &obs[k]).collect();
             let pb = panorama_batch(&refs, env_dim(&obs), device);
             let views = agent.encode_panorama(pb.views, pb.angles, pb.nav);
-            let node = views.clone().mean_dim(1).squeeze_dim::<2>(1);
-            let v = host(views.reshape([fresh.len() * 36, dim]));
+            let v = host(views.clone().reshape([fresh.len() * 36, dim]));
             for (r, &k) in fresh.iter().enumerate() {
                 let i = active[k];
                 let o = &obs[k];
@@ -176,7 +180,7 @@ pub fn rollout(
                 st[i].map.visit(env.graph(i), o.node, &mean, &cands);
                 fresh_rows[k] = Some(r);
             }
-            fresh_emb = Some(node);
+            fresh_emb = Some(views);
         }
         // Who decides now: not walking a plan, budget left.
         let mut deciders = Vec::new();
@@ -190,8 +194,24 @@ pub fn rollout(
         }
         if !deciders.is_empty() {
             let d = decide(
-                agent, env, infos, spectra, opts, rng, device, &obs, &active, &deciders,
-                &mut st, &words, &words_len, batch.len, &fresh_rows, &fresh_emb, dim, max_embed,
+                agent,
+                env,
+                infos,
+                spectra,
+                opts,
+                rng,
+                device,
+                &obs,
+                &active,
+                &deciders,
+                &mut st,
+                &words,
+                &words_len,
+                batch.len,
+                &fresh_rows,
+                &fresh_emb,
+                dim,
+                max_embed,
             )?;
             decisions.push(d);
         }
@@ -249,7 +269,10 @@ fn env_dim(obs: &[Observation]) -> usize {
 
 /// `[B, L]` mask of the real words.
 pub fn word_mask(lens: &[usize], l: usize, device: &Device) -> Tensor<2, Bool> {
-    let v: Vec<bool> = lens.iter().flat_map(|&n| (0..l).map(move |j| j < n)).collect();
+    let v: Vec<bool> = lens
+        .iter()
+        .flat_map(|&n| (0..l).map(move |j| j < n))
+        .collect();
     Tensor::from_data(TensorData::new(v, [lens.len(), l]), device)
 }
 
@@ -271,7 +294,7 @@ fn decide(
     words_len: &[usize],
     l: usize,
     fresh_rows: &[Option<usize>],
-    fresh_emb: &Option<Tensor<2>>,
+    fresh_emb: &Option<Tensor<3>>,
     dim: usize,
     max_embed: usize,
 ) -> Result<DecisionStep> {
@@ -295,21 +318,36 @@ fn decide(
     let lens: Vec<usize> = rows.iter().map(|&i| words_len[i]).collect();
     let mut input = step_input(&tokens, dim, w, word_mask(&lens, l, device), device);
 
-    // The panorama encoder learns through the current node's fresh embedding: add
-    // (e - detach(e)) at the current token, zero in value, the identity in gradient.
-    if let Some(emb) = fresh_emb {
-        let pick: Vec<usize> = deciders.iter().map(|&k| fresh_rows[k].unwrap_or(0)).collect();
-        let on: Vec<f32> = deciders
-            .iter()
-            .map(|&k| fresh_rows[k].map_or(0.0, |_| 1.0))
-            .collect();
+    // The panorama encoder learns through this step's fresh views: the current node's
+    // embedding is their mean and each candidate's running mean holds its view with weight
+    // 1 / seen. `S @ (v - detach(v))` adds exactly those paths: zero in value, the right
+    // gradient.
+    if let Some(views) = fresh_emb {
         let n = rows.len();
-        let e = emb.clone().select(0, idx(&pick));
-        let delta = (e.clone() - e.detach())
-            * Tensor::<2>::from_data(TensorData::new(on, [n, 1]), device);
-        let [_, tn] = input.current.dims();
-        let cur = input.current.clone().reshape([n, tn, 1]);
-        input.node_visual = input.node_visual + cur * delta.reshape([n, 1, dim]);
+        let tn = tokens.iter().map(|t| t.nodes.len()).max().unwrap_or(1);
+        let mut sel = vec![0.0f32; n * tn * 36];
+        let mut pick = vec![0usize; n];
+        for (r, (&k, tok)) in deciders.iter().zip(&tokens).enumerate() {
+            let Some(row) = fresh_rows[k] else { continue };
+            pick[r] = row;
+            let m = &st[active[k]].map;
+            let base = r * tn * 36;
+            sel[base + tok.current * 36..base + (tok.current + 1) * 36].fill(1.0 / 36.0);
+            for c in &obs[k].candidates {
+                let (Some(j), Some(mn)) = (
+                    tok.nodes.iter().position(|&x| x == Some(c.node)),
+                    m.node(c.node),
+                ) else {
+                    continue;
+                };
+                if !mn.visited && mn.seen() > 0 {
+                    sel[base + j * 36 + c.view_index] += 1.0 / mn.seen() as f32;
+                }
+            }
+        }
+        let e = views.clone().select(0, idx(&pick));
+        let s = Tensor::<3>::from_data(TensorData::new(sel, [n, tn, 36]), device);
+        input.node_visual = input.node_visual + s.matmul(e.clone() - e.detach());
     }
     let out = agent.step(input);
     let probs = host(softmax(out.logits.clone(), 1));

@@ -68,8 +68,9 @@ pub fn resolve(data_dir: Option<&Path>, p: &Path) -> PathBuf {
 impl Setup {
     /// Loads the world, features, tokenizer and spectra. `phase` announces slow steps.
     pub fn open(config: RunConfig, phase: &dyn Fn(&str)) -> Result<Self> {
-        let dataset = Dataset::parse(&config.data.dataset)
-            .ok_or_else(|| TrainError::Invalid(format!("unknown dataset {}", config.data.dataset)))?;
+        let dataset = Dataset::parse(&config.data.dataset).ok_or_else(|| {
+            TrainError::Invalid(format!("unknown dataset {}", config.data.dataset))
+        })?;
         let dir = match config.data.world.as_str() {
             "dir" => Some(config.data.dir.as_deref().ok_or_else(|| {
                 TrainError::Invalid(
@@ -100,14 +101,24 @@ impl Setup {
         let m = &config.model;
         let (tokenizer, lang) = match m.size.as_str() {
             "minilm" => {
-                let p = resolve(dir, m.pretrained.as_deref().unwrap_or(Path::new("minilm-l6")));
+                let p = resolve(
+                    dir,
+                    m.pretrained.as_deref().unwrap_or(Path::new("minilm-l6")),
+                );
                 let tok = InstructionTokenizer::from_file(&p.join("tokenizer.json"), m.max_words)?;
                 (tok, BertConfig::from_hf_json(&p.join("config.json"))?)
             }
             _ => {
-                let tok = InstructionTokenizer::from_file(&resolve(dir, &m.tokenizer), m.max_words)?;
-                let base = AgentConfig::small(tok.vocab_size()).lang;
-                (tok, base.with_max_position(m.max_words.max(128)))
+                let tok =
+                    InstructionTokenizer::from_file(&resolve(dir, &m.tokenizer), m.max_words)?;
+                let lang = BertConfig::new()
+                    .with_vocab_size(tok.vocab_size())
+                    .with_hidden(m.hidden)
+                    .with_heads(m.heads)
+                    .with_layers(m.lang_layers)
+                    .with_intermediate(4 * m.hidden)
+                    .with_max_position(m.max_words.max(128));
+                (tok, lang)
             }
         };
         let agent = AgentConfig::new(lang)

@@ -50,9 +50,14 @@ pub fn initial_agent(setup: &Setup, device: &Device) -> Result<Agent> {
     if c.model.size == "minilm" {
         let dir = resolve(
             c.data.dir.as_deref(),
-            c.model.pretrained.as_deref().unwrap_or("minilm-l6".as_ref()),
+            c.model
+                .pretrained
+                .as_deref()
+                .unwrap_or("minilm-l6".as_ref()),
         );
-        agent.lang.load_hf_safetensors(&dir.join("model.safetensors"))?;
+        agent
+            .lang
+            .load_hf_safetensors(&dir.join("model.safetensors"))?;
     }
     if let Some(init) = &c.train.init {
         load_any(&mut agent, init)?;
@@ -146,7 +151,13 @@ fn iteration(
                 .map_or(0.0, |g| i.goal_distance(g, i.start))
         })
         .collect();
-    let new_env = || BatchEnv::new(setup.loaded.world.clone(), setup.features.clone(), eps.to_vec());
+    let new_env = || {
+        BatchEnv::new(
+            setup.loaded.world.clone(),
+            setup.features.clone(),
+            eps.to_vec(),
+        )
+    };
     let student = |rng: &mut ChaCha8Rng| -> Result<_> {
         let mut env = new_env()?;
         let opts = RolloutOptions {
@@ -157,6 +168,12 @@ fn iteration(
         rollout(agent, &mut env, infos, &setup.spectra, opts, rng, device)
     };
     let mut log = json!({ "iter": it + 1 });
+    // (moves, episodes) of every rollout of the iteration, for throughput.
+    let mut moves = (0usize, 0usize);
+    let mut count = |r: &crate::rollout::Rollout| {
+        moves.0 += r.records.iter().map(|x| x.counted_moves).sum::<usize>();
+        moves.1 += r.records.len();
+    };
     let objective = if it < t.iters {
         log["phase"] = "dagger".into();
         let mut env = new_env()?;
@@ -165,11 +182,27 @@ fn iteration(
             exploit: t.exploit,
             max_steps: t.max_steps,
         };
-        let teacher = rollout(agent, &mut env, infos, &setup.spectra, opts, &mut rng, device)?;
-        let s = student(&mut rng)?;
-        log["train_sr"] = success_rate(eps, &s.final_distance).into();
+        let teacher = rollout(
+            agent,
+            &mut env,
+            infos,
+            &setup.spectra,
+            opts,
+            &mut rng,
+            device,
+        )?;
+        count(&teacher);
+        log["train_sr"] = success_rate(eps, &teacher.final_distance).into();
         let ot = dagger_objective(&teacher, &t.loss, &d0, b, device);
-        let os = dagger_objective(&s, &t.loss, &d0, b, device);
+        // A zero-weight student is not rolled out at all (teacher forcing only).
+        let os = if t.student_weight > 0.0 {
+            let s = student(&mut rng)?;
+            count(&s);
+            log["train_sr"] = success_rate(eps, &s.final_distance).into();
+            dagger_objective(&s, &t.loss, &d0, b, device)
+        } else {
+            None
+        };
         match (ot, os) {
             (Some(a), Some(s)) => {
                 let mut parts = s.parts;
@@ -177,16 +210,26 @@ fn iteration(
                     parts.insert(format!("teacher_{k}"), v);
                 }
                 Objective {
-                    total: a.total.mul_scalar(t.ml_weight as f32) + s.total,
+                    total: a.total.mul_scalar(t.ml_weight as f32)
+                        + s.total.mul_scalar(t.student_weight as f32),
                     parts,
                 }
             }
-            (Some(o), None) | (None, Some(o)) => o,
+            (Some(o), None) => Objective {
+                total: o.total.mul_scalar(t.ml_weight as f32),
+                parts: o
+                    .parts
+                    .into_iter()
+                    .map(|(k, v)| (format!("teacher_{k}"), v))
+                    .collect(),
+            },
+            (None, Some(o)) => o,
             (None, None) => return Err(TrainError::Invalid("a rollout made no decision".into())),
         }
     } else {
         log["phase"] = "a2c".into();
         let s = student(&mut rng)?;
+        count(&s);
         log["train_sr"] = success_rate(eps, &s.final_distance).into();
         let rules: Vec<_> = eps.iter().map(|e| e.rule).collect();
         let settings = A2cSettings {
@@ -200,6 +243,8 @@ fn iteration(
             .ok_or_else(|| TrainError::Invalid("a rollout made no decision".into()))?
     };
     log["loss"] = json!(objective.parts);
+    log["episodes"] = moves.1.into();
+    log["moves"] = moves.0.into();
     Ok((objective, log))
 }
 
@@ -280,8 +325,14 @@ fn truncate_log(path: &std::path::Path, iter: usize) -> Result<()> {
 }
 
 /// Trains per the setup's config into its run folder; `resume` continues from the folder's
-/// last checkpoint.
-pub fn train(setup: &Setup, resume: bool, hooks: &dyn TrainHooks) -> Result<TrainReport> {
+/// last checkpoint. `stop_after`: checkpoint and return after that many iterations, as if
+/// interrupted (a later `resume` continues the same schedule).
+pub fn train(
+    setup: &Setup,
+    resume: bool,
+    stop_after: Option<usize>,
+    hooks: &dyn TrainHooks,
+) -> Result<TrainReport> {
     let c = &setup.config;
     let t = &c.train;
     let start = Instant::now();
@@ -329,7 +380,10 @@ pub fn train(setup: &Setup, resume: bool, hooks: &dyn TrainHooks) -> Result<Trai
     let train_eps = setup.episodes(&c.data.train_split)?;
     let train_infos = setup.prepare(&train_eps)?;
     if train_eps.is_empty() {
-        return Err(TrainError::Invalid(format!("split {} has no episodes", c.data.train_split)));
+        return Err(TrainError::Invalid(format!(
+            "split {} has no episodes",
+            c.data.train_split
+        )));
     }
     let mut splits = Vec::new();
     for s in &c.data.val_splits {
@@ -370,6 +424,14 @@ pub fn train(setup: &Setup, resume: bool, hooks: &dyn TrainHooks) -> Result<Trai
         hooks.iteration(&log);
         append(&log_path, &[log])?;
         let done = it + 1;
+        if stop_after == Some(done) && done % t.checkpoint_every != 0 && done != total {
+            let (ck, op) = checkpoint_names(done);
+            state.iter = done;
+            state.checkpoint = ck;
+            state.optimizer = op;
+            run.save(&agent, &optim, &state)?;
+            break;
+        }
         if done % t.checkpoint_every == 0 || done == total {
             hooks.phase("evaluating");
             last_eval = validate(setup, &agent, &splits, done, hooks)?;
@@ -390,6 +452,9 @@ pub fn train(setup: &Setup, resume: bool, hooks: &dyn TrainHooks) -> Result<Trai
             state.checkpoint = ck;
             state.optimizer = op;
             run.save(&agent, &optim, &state)?;
+            if stop_after == Some(done) {
+                break;
+            }
         }
     }
     Ok(TrainReport {

@@ -1,0 +1,139 @@
+//! `bench train`: training throughput (episodes and navigation steps per second) and peak RSS
+//! of a run config on ndarray and flex (ndarray is the named baseline: ratios are flex over
+//! ndarray, measured in the same run), then eval throughput on a split against the issue's
+//! 2-minute budget.
+
+use crate::run::{load_config, open_setup, ConfigArgs};
+use anyhow::Result;
+use me_model::DeviceKind;
+use me_train::evaluate::evaluate;
+use me_train::trainer::{train, NoHooks};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Peak resident set size of this process so far, in MB (Linux `VmHWM`).
+pub fn peak_rss_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BenchTrainArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Training iterations timed per backend (after one warm-up iteration).
+    #[arg(long, default_value_t = 5)]
+    pub iters: usize,
+    /// Split for the eval throughput.
+    #[arg(long, default_value = "val_unseen")]
+    pub split: String,
+    /// Episodes of the split to evaluate (0 = all).
+    #[arg(long, default_value_t = 0)]
+    pub eval_episodes: usize,
+}
+
+struct Throughput {
+    episodes_per_s: f64,
+    moves_per_s: f64,
+    s_per_iter: f64,
+}
+
+fn time_training(setup: &mut me_train::setup::Setup, iters: usize) -> Result<Throughput> {
+    let dir = tempfile_dir()?;
+    let t = &mut setup.config.train;
+    t.out = dir.clone();
+    t.iters = iters + 1;
+    t.a2c_iters = 0;
+    t.checkpoint_every = usize::MAX / 2;
+    setup.config.data.val_splits.clear();
+    train(setup, false, None, &NoHooks)?;
+    let text = std::fs::read_to_string(dir.join("metrics.jsonl"))?;
+    let rows: Vec<serde_json::Value> = text
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .filter(|v: &serde_json::Value| v["phase"].is_string())
+        .skip(1)
+        .collect();
+    let secs: f64 = rows.iter().filter_map(|v| v["seconds"].as_f64()).sum();
+    let moves: f64 = rows.iter().filter_map(|v| v["moves"].as_f64()).sum();
+    let episodes: f64 = rows.iter().filter_map(|v| v["episodes"].as_f64()).sum();
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(Throughput {
+        episodes_per_s: episodes / secs,
+        moves_per_s: moves / secs,
+        s_per_iter: secs / rows.len().max(1) as f64,
+    })
+}
+
+fn tempfile_dir() -> Result<std::path::PathBuf> {
+    let d = std::env::temp_dir().join(format!("me-bench-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    Ok(d)
+}
+
+pub fn run(a: BenchTrainArgs) -> Result<ExitCode> {
+    let c = load_config(&a.config)?;
+    let mut setup = open_setup(c)?;
+    println!(
+        "config {} ({} batch {}, T = {}), {} threads",
+        a.config.config.display(),
+        setup.config.data.dataset,
+        setup.config.train.batch_size,
+        setup.config.train.max_steps,
+        rayon::current_num_threads()
+    );
+    let mut results = Vec::new();
+    for kind in [DeviceKind::Ndarray, DeviceKind::Flex] {
+        setup.config.model.device = kind;
+        let r = time_training(&mut setup, a.iters)?;
+        println!(
+            "train {kind:?}: {:.2} s/iteration, {:.2} rollout episodes/s, {:.1} navigation steps/s, peak RSS so far {:.0} MB",
+            r.s_per_iter,
+            r.episodes_per_s,
+            r.moves_per_s,
+            peak_rss_mb()
+        );
+        results.push(r);
+    }
+    println!(
+        "flex / ndarray (baseline): {:.2}x episodes/s",
+        results[1].episodes_per_s / results[0].episodes_per_s
+    );
+    let eps = me_train::trainer::eval_subset(setup.episodes(&a.split)?, a.eval_episodes);
+    let infos = setup.prepare(&eps)?;
+    for kind in [DeviceKind::Ndarray, DeviceKind::Flex] {
+        let device = kind.device(false);
+        device.seed(setup.config.seed);
+        let agent = setup.agent.init(&device);
+        let t0 = Instant::now();
+        let c = &setup.config;
+        evaluate(
+            &setup,
+            &agent,
+            &device,
+            &eps,
+            &infos,
+            c.train.exploit,
+            c.train.eval_batch,
+            c.seed,
+            &|_| {},
+        )?;
+        let s = t0.elapsed().as_secs_f64();
+        println!(
+            "eval {kind:?} {} ({} episodes, {:?}): {s:.1} s, {:.1} episodes/s ({:.2}x the 120 s budget), peak RSS so far {:.0} MB",
+            a.split,
+            eps.len(),
+            c.train.exploit,
+            eps.len() as f64 / s,
+            s / 120.0,
+            peak_rss_mb()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

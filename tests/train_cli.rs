@@ -1,0 +1,312 @@
+//! End-to-end tests of `train`, `eval` and `export` on a small synthetic world: no data needed.
+
+mod common;
+use common::*;
+use std::path::Path;
+
+/// A tiny run config: 4 iterations of batch 2, checkpoints every 2, 8 val episodes.
+fn tiny_config(dir: &Path, extra: &str) -> String {
+    let tok = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/synth_tokenizer.json");
+    let text = format!(
+        r#"seed = 5
+[data]
+world = "synth"
+val_splits = ["val_seen", "val_unseen"]
+[data.synth]
+train_houses = 3
+unseen_houses = 2
+train_paths_per_house = 4
+val_seen_paths_per_house = 2
+val_unseen_paths_per_house = 2
+instructions_per_path = 1
+[model]
+size = "small"
+tokenizer = "{}"
+cross_layers = 1
+pano_layers = 1
+[train]
+iters = 4
+batch_size = 2
+max_steps = 6
+checkpoint_every = 2
+eval_batch = 4
+select_split = "val_unseen"
+{extra}
+"#,
+        tok.display()
+    );
+    let p = dir.join("tiny.toml");
+    std::fs::write(&p, text).unwrap();
+    s(&p).to_string()
+}
+
+/// metrics.jsonl without the wall-clock fields.
+fn log_without_time(run: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(run.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v = json(l);
+            if let Some(o) = v.as_object_mut() {
+                o.remove("seconds");
+            }
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn train_eval_export_and_reload() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tiny_config(dir.path(), "a2c_iters = 2");
+    let run = dir.path().join("run");
+    let err = stderr(&run_ok(&["train", "--config", &cfg, "--out", s(&run)]));
+    assert!(err.contains("trained 6 iterations"), "{err}");
+    let log = log_without_time(&run);
+    let phases: Vec<&str> = log.iter().filter_map(|v| v["phase"].as_str()).collect();
+    assert_eq!(
+        phases,
+        ["dagger"; 4]
+            .iter()
+            .chain(&["a2c"; 2])
+            .copied()
+            .collect::<Vec<_>>()
+    );
+    for v in log.iter().filter(|v| v["phase"] == "dagger") {
+        for k in ["il", "mode", "progress", "corr", "teacher_il"] {
+            assert!(v["loss"][k].as_f64().unwrap().is_finite(), "{k} in {v}");
+        }
+    }
+    let a2c = log.iter().find(|v| v["phase"] == "a2c").unwrap();
+    for k in ["rl", "critic", "neg_entropy", "return"] {
+        assert!(a2c["loss"][k].is_number(), "{k} in {a2c}");
+    }
+    for f in [
+        "state.json",
+        "best.bpk",
+        "iter-000006.bpk",
+        "agent.json",
+        "config.toml",
+    ] {
+        assert!(run.join(f).exists(), "{f}");
+    }
+    assert!(
+        !run.join("iter-000004.bpk").exists(),
+        "older checkpoints are removed"
+    );
+
+    // Eval writes every output; the exported weights give the same metrics.
+    let ck = run.join("iter-000006.bpk");
+    let out1 = dir.path().join("eval1");
+    let m1 = json(&ok(&[
+        "eval",
+        "--config",
+        &cfg,
+        "--checkpoint",
+        s(&ck),
+        "--split",
+        "val_unseen",
+        "--exploit",
+        "spectral",
+        "--out",
+        s(&out1),
+        "--json",
+    ]));
+    let file = |ext: &str| out1.join(format!("val_unseen.spectral.{ext}"));
+    for ext in ["predictions.json", "episodes.jsonl", "metrics.json"] {
+        assert!(file(ext).exists(), "{ext}");
+    }
+    assert!(out1.join("eval.md").exists());
+    let st = dir.path().join("model.safetensors");
+    ok(&["export", "--checkpoint", s(&ck), "--out", s(&st)]);
+    let m2 = json(&ok(&[
+        "eval",
+        "--config",
+        &cfg,
+        "--checkpoint",
+        s(&st),
+        "--split",
+        "val_unseen",
+        "--exploit",
+        "spectral",
+        "--out",
+        s(&dir.path().join("eval2")),
+        "--json",
+    ]));
+    assert_eq!(m1[0]["metrics"], m2[0]["metrics"]);
+    // Every step record carries mode, P_explore and progress.
+    let first = std::fs::read_to_string(file("episodes.jsonl")).unwrap();
+    let ep = json(first.lines().next().unwrap());
+    let step = &ep["steps"][0];
+    assert!(
+        step["p_explore"].is_number() && step["progress"].is_number(),
+        "{step}"
+    );
+}
+
+fn run_ok(args: &[&str]) -> std::process::Output {
+    let o = run(args);
+    assert!(o.status.success(), "{args:?} failed: {}", stderr(&o));
+    o
+}
+
+#[test]
+fn resume_equals_uninterrupted() {
+    let dir = tempfile::tempdir().unwrap();
+    // Dropout stays on (the default 0.1): burn's RNG is reseeded per iteration.
+    let cfg = tiny_config(dir.path(), "");
+    let a = dir.path().join("a");
+    let b = dir.path().join("b");
+    run_ok(&["train", "--config", &cfg, "--out", s(&a)]);
+    run_ok(&[
+        "train",
+        "--config",
+        &cfg,
+        "--out",
+        s(&b),
+        "--stop-after",
+        "3",
+    ]);
+    let state = json(&std::fs::read_to_string(b.join("state.json")).unwrap());
+    assert_eq!(state["iter"], 3);
+    run_ok(&["train", "--config", &cfg, "--out", s(&b), "--resume"]);
+    assert_eq!(log_without_time(&a), log_without_time(&b));
+    // Same weights: the exports' tensor data (after the JSON header, whose metadata order
+    // burn does not fix) are byte-identical.
+    let export = |run: &Path| {
+        let out = run.join("w.safetensors");
+        ok(&[
+            "export",
+            "--checkpoint",
+            s(&run.join("iter-000004.bpk")),
+            "--out",
+            s(&out),
+        ]);
+        let bytes = std::fs::read(out).unwrap();
+        let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+        bytes[8 + n..].to_vec()
+    };
+    assert!(export(&a) == export(&b), "resumed weights differ");
+    // Without --resume an existing run is left alone.
+    let before = std::fs::read(b.join("metrics.jsonl")).unwrap();
+    fails(&["train", "--config", &cfg, "--out", s(&b)], &["--resume"]);
+    assert_eq!(before, std::fs::read(b.join("metrics.jsonl")).unwrap());
+}
+
+#[test]
+fn killed_run_leaves_the_previous_checkpoint_loadable() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tiny_config(dir.path(), "");
+    let cfg_text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace("iters = 4", "iters = 400")
+        .replace(
+            "checkpoint_every = 2",
+            "checkpoint_every = 1\neval_episodes = 1",
+        );
+    std::fs::write(&cfg, cfg_text).unwrap();
+    let run_dir = dir.path().join("k");
+    let mut child = bin()
+        .args(["train", "--config", &cfg, "--out", s(&run_dir)])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill it once a few checkpoints exist, wherever it is (often inside a save).
+    let t0 = std::time::Instant::now();
+    while t0.elapsed().as_secs() < 120 {
+        let n = std::fs::read_to_string(run_dir.join("state.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|v| v["iter"].as_u64())
+            .unwrap_or(0);
+        if n >= 3 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let state = json(&std::fs::read_to_string(run_dir.join("state.json")).unwrap());
+    let ck = run_dir.join(state["checkpoint"].as_str().unwrap());
+    ok(&[
+        "eval",
+        "--config",
+        &cfg,
+        "--checkpoint",
+        s(&ck),
+        "--split",
+        "val_unseen",
+        "--out",
+        s(&dir.path().join("e")),
+    ]);
+    ok(&[
+        "export",
+        "--checkpoint",
+        s(&ck),
+        "--out",
+        s(&dir.path().join("k.safetensors")),
+    ]);
+}
+
+#[test]
+fn bad_configs_and_checkpoints_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "[train]\nlrr = 1\n").unwrap();
+    fails(&["train", "--config", s(&bad)], &["bad.toml", "lrr"]);
+    std::fs::write(&bad, "[train]\nbatch_size = \"eight\"\n").unwrap();
+    fails(&["train", "--config", s(&bad)], &["bad.toml", "batch_size"]);
+    std::fs::write(&bad, "[data]\nworld = \"dir\"\n").unwrap();
+    fails(
+        &[
+            "train",
+            "--config",
+            s(&bad),
+            "--data-dir",
+            "/nonexistent/data",
+        ],
+        &["/nonexistent/data", "does not exist"],
+    );
+    fails(&["train", "--config", s(&bad)], &["--data-dir"]);
+    // A checkpoint of another architecture: named tensors, nothing written.
+    let cfg = tiny_config(dir.path(), "");
+    let run_dir = dir.path().join("r");
+    run_ok(&[
+        "train",
+        "--config",
+        &cfg,
+        "--out",
+        s(&run_dir),
+        "--iters",
+        "2",
+    ]);
+    let other = dir.path().join("other.toml");
+    let text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace("cross_layers = 1", "cross_layers = 2");
+    std::fs::write(&other, text).unwrap();
+    let out = dir.path().join("never");
+    fails(
+        &[
+            "eval",
+            "--config",
+            s(&other),
+            "--checkpoint",
+            s(&run_dir.join("iter-000002.bpk")),
+            "--out",
+            s(&out),
+        ],
+        &["iter-000002.bpk"],
+    );
+    assert!(!out.join("eval.md").exists());
+    fails(
+        &[
+            "eval",
+            "--config",
+            &cfg,
+            "--checkpoint",
+            s(&dir.path().join("none.bpk")),
+        ],
+        &["none.bpk"],
+    );
+}
