@@ -130,6 +130,9 @@ fn range(p: &[(f64, f64)]) -> ((f64, f64), (f64, f64)) {
     (f(|q| q.0), f(|q| q.1))
 }
 
+/// (file stem, axis label, points, noisy: draw the points and a running mean).
+type Chart = (String, String, Vec<(f64, f64)>, bool);
+
 pub fn plot(a: PlotArgs) -> Result<ExitCode> {
     let log = a.run.join("metrics.jsonl");
     let text =
@@ -143,7 +146,7 @@ pub fn plot(a: PlotArgs) -> Result<ExitCode> {
         .collect::<Result<_>>()?;
     let out = a.out.unwrap_or_else(|| a.run.join("plots"));
     std::fs::create_dir_all(&out)?;
-    let mut charts: Vec<(String, String, Vec<(f64, f64)>, bool)> = Vec::new();
+    let mut charts: Vec<Chart> = Vec::new();
     let series = |f: &dyn Fn(&Value) -> Option<f64>| -> Vec<(f64, f64)> {
         rows.iter()
             .filter_map(|v| Some((v["iter"].as_f64()?, f(v)?)))

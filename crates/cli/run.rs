@@ -70,6 +70,9 @@ pub struct EvalArgs {
     /// Print the metrics JSON instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Evaluate only this many episodes per split, evenly spread (quick checks; 0 = all).
+    #[arg(long, default_value_t = 0)]
+    pub limit: usize,
 }
 
 #[derive(clap::Args, Debug)]
@@ -220,7 +223,7 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     let splits: Vec<&str> = a.split.split(',').map(str::trim).collect();
     let mut all = Vec::new();
     for split in &splits {
-        let eps = setup.episodes(split)?;
+        let eps = me_train::trainer::eval_subset(setup.episodes(split)?, a.limit);
         let infos = setup.prepare(&eps)?;
         for &p in &policies {
             let name = policy_name(p);

@@ -239,7 +239,7 @@ impl RunConfig {
             (s, _) => return Err(format!("model.size = {s:?}: use small or minilm")),
         }
         let m = &self.model;
-        if m.hidden == 0 || m.heads == 0 || m.hidden % m.heads != 0 {
+        if m.hidden == 0 || m.heads == 0 || !m.hidden.is_multiple_of(m.heads) {
             return Err(format!(
                 "model.hidden = {} must be a positive multiple of model.heads = {}",
                 m.hidden, m.heads

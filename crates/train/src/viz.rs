@@ -69,8 +69,8 @@ pub fn episode_svg(
     s += &line(gt_path, "#2ca02c", 6.0, "none");
     s += &line(trajectory, "#1f77b4", 2.5, "6 3");
     let visited: HashMap<&str, bool> = record.map.iter().map(|(v, b)| (v.as_str(), *b)).collect();
-    for n in 0..g.len() {
-        let (x, y) = (sx(pos[n][0]), sy(pos[n][1]));
+    for (n, p) in pos.iter().enumerate() {
+        let (x, y) = (sx(p[0]), sy(p[1]));
         let (fill, stroke, r) = match visited.get(g.id(n)) {
             Some(true) => ("#1f77b4", "#1f77b4", 5.0),
             Some(false) => ("white", "#1f77b4", 5.0),

@@ -1,0 +1,60 @@
+//! `train` / `eval` on the real data (skipped without METAEXPLORE_DATA): configs/r2r.toml
+//! (MiniLM, objects features, SOS) trains, and every exploitation policy yields valid
+//! trajectories on R2R val_unseen.
+
+mod common;
+use common::*;
+
+#[test]
+fn r2r_config_trains_and_every_policy_walks_valid_edges() {
+    let Some(data) = real_data() else { return };
+    if !data.join("minilm-l6/model.safetensors").exists() {
+        eprintln!("skipped: no minilm-l6 in {}", data.display());
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/r2r.toml");
+    let run = dir.path().join("r2r");
+    let o = bin()
+        .args([
+            "train",
+            "--config",
+            s(&cfg),
+            "--data-dir",
+            s(&data),
+            "--out",
+            s(&run),
+        ])
+        .args(["--iters", "2", "--stop-after", "2"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ck = run.join("iter-000002.bpk");
+    assert!(ck.exists());
+    // Eval scores through the same checks as `score`: every step must be a graph edge.
+    let all = json(&ok(&[
+        "eval",
+        "--config",
+        s(&cfg),
+        "--data-dir",
+        s(&data),
+        "--checkpoint",
+        s(&ck),
+        "--split",
+        "val_unseen",
+        "--exploit",
+        "all",
+        "--limit",
+        "24",
+        "--json",
+        "--out",
+        s(&dir.path().join("eval")),
+    ]));
+    let rows = all.as_array().unwrap();
+    assert_eq!(rows.len(), 7);
+    for r in rows {
+        let m = &r["metrics"];
+        assert_eq!(m["episodes"], 24, "{r}");
+        assert!(m["tl"].as_f64().unwrap() > 0.0, "{r}");
+    }
+}
