@@ -53,8 +53,15 @@ fn r2r_config_trains_and_every_policy_walks_valid_edges() {
     let rows = all.as_array().unwrap();
     assert_eq!(rows.len(), 7);
     for r in rows {
-        let m = &r["metrics"];
-        assert_eq!(m["episodes"], 24, "{r}");
-        assert!(m["tl"].as_f64().unwrap() > 0.0, "{r}");
+        assert_eq!(r["metrics"]["episodes"], 24, "{r}");
+        let p = r["exploit"].as_str().unwrap();
+        let f = dir
+            .path()
+            .join(format!("eval/val_unseen.{p}.episodes.jsonl"));
+        let text = std::fs::read_to_string(&f).unwrap();
+        assert_eq!(text.lines().count(), 24, "{p}");
+        for l in text.lines() {
+            assert!(!json(l)["steps"].as_array().unwrap().is_empty(), "{p}: {l}");
+        }
     }
 }
