@@ -223,7 +223,7 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     let splits: Vec<&str> = a.split.split(',').map(str::trim).collect();
     let mut all = Vec::new();
     for split in &splits {
-        let eps = me_train::trainer::eval_subset(setup.episodes(split)?, a.limit);
+        let eps = me_train::evaluate::eval_subset(setup.episodes(split)?, a.limit);
         let infos = setup.prepare(&eps)?;
         for &p in &policies {
             let name = policy_name(p);

@@ -10,6 +10,8 @@ use me_env::io::write_atomic;
 use me_model::io::{checkpoint_bytes, load_checkpoint};
 use me_model::{Agent, AgentConfig};
 use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// `state.json`: where training stands.
@@ -117,4 +119,36 @@ pub fn checkpoint_names(iter: usize) -> (String, String) {
         format!("iter-{iter:06}.bpk"),
         format!("iter-{iter:06}.optim.bpk"),
     )
+}
+
+/// Appends JSON lines to `path`.
+pub fn append(path: &std::path::Path, lines: &[Value]) -> Result<()> {
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(io_err(path))?;
+    for l in lines {
+        writeln!(f, "{l}").map_err(io_err(path))?;
+    }
+    Ok(())
+}
+
+/// Keeps the log lines of iterations up to `iter` (a resumed run rewrites what followed).
+pub fn truncate_log(path: &std::path::Path, iter: usize) -> Result<()> {
+    if !path.exists() {
+        return Ok(());
+    }
+    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    let kept: String = text
+        .lines()
+        .filter(|l| {
+            serde_json::from_str::<Value>(l)
+                .ok()
+                .and_then(|v| v["iter"].as_u64())
+                .is_some_and(|i| i as usize <= iter)
+        })
+        .map(|l| format!("{l}\n"))
+        .collect();
+    Ok(me_env::io::write_atomic(path, kept.as_bytes())?)
 }

@@ -70,3 +70,14 @@ pub fn evaluate(
         scored,
     })
 }
+
+/// The `n` episodes evaluated during training: evenly spread over the split (all when 0).
+pub fn eval_subset(episodes: Vec<Episode>, n: usize) -> Vec<Episode> {
+    if n == 0 || n >= episodes.len() {
+        return episodes;
+    }
+    let step = episodes.len() as f64 / n as f64;
+    (0..n)
+        .map(|k| episodes[(k as f64 * step) as usize].clone())
+        .collect()
+}

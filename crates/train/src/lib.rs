@@ -1,19 +1,23 @@
 //! `me-train`: the Meta-Explore agent and everything that joins the environment, the Scene
-//! Object Spectrum and the model. So far:
+//! Object Spectrum and the model (Sec. 3.2-3.4, supplementary Algorithm 1).
 //!
-//! - [`map`]: the topological map; [`batch`]: maps padded into the model's step input.
-//! - [`config`]: the typed run config; [`expert`]: DAgger labels; [`losses`]: Sec. 3.4 losses;
-//!   [`optim`]: global-norm clipping and the learning-rate schedule; [`rl`]: A2C rewards.
-//! - [`exploit`]: the exploitation policies' local-goal search (Algorithm 1).
+//! - [`setup`]: a run's world, features, tokenizer, architecture and spectra from its
+//!   [`config`]; [`views`]: panorama inputs; [`map`]: the topological map; [`batch`]: maps
+//!   padded into the model's step input.
+//! - [`rollout`] and [`decide`]: the agent loop (mode gate, exploration, exploitation by
+//!   [`exploit`], map paths walked edge by edge), leaving a [`record`] per episode.
+//! - [`expert`] (DAgger labels), [`losses`], [`rl`] and [`objective`] (DAgger and A2C
+//!   objectives), [`optim`] (global-norm clipping, schedule), [`trainer`] (the loop),
+//!   [`checkpoint`] (the run folder), [`evaluate`].
 //! - [`spectra`]: viewpoint SOS from the environment's boxes; [`nav_analysis`] and
-//!   [`augment`]: the supplementary's Fig. 7; [`plot`]: SVG charts.
-//!
-//! Still to come (issue 4): the episode loop, DAgger and A2C training, evaluation.
+//!   [`augment`]: the supplementary's Fig. 7; [`plot`] and [`viz`]: SVG charts and maps.
+//! - [`error`]: the crate's error, naming files and keys.
 
 pub mod augment;
 pub mod batch;
 pub mod checkpoint;
 pub mod config;
+pub mod decide;
 pub mod error;
 pub mod evaluate;
 pub mod expert;

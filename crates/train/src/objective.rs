@@ -143,7 +143,8 @@ pub struct A2cSettings<'a> {
     pub weights: &'a LossWeights,
 }
 
-fn succeeds(rule: SuccessRule, d: f64) -> bool {
+/// Whether stopping at geodesic distance `d` from the goal succeeds under `rule`.
+pub fn succeeds(rule: SuccessRule, d: f64) -> bool {
     match rule {
         SuccessRule::Radius => d <= SUCCESS_RADIUS,
         SuccessRule::AtGoal => d <= 1e-9,

@@ -5,22 +5,19 @@
 //! (`jump` excepted). The language is encoded once per episode and every node's panorama once,
 //! on arrival.
 
-use crate::batch::step_input;
-use crate::error::{Result, TrainError};
-use crate::expert::teacher_token;
-use crate::exploit::{local_goal, ExploitPolicy, GoalContext};
+use crate::decide::decide;
+use crate::error::Result;
+use crate::exploit::ExploitPolicy;
 use crate::map::{MapTokens, TopoMap};
-use crate::record::{EpisodeRecord, Mode, StepRecord};
+use crate::record::EpisodeRecord;
 use crate::setup::EpisodeInfo;
 use crate::spectra::NodeSpectra;
 use crate::views::panorama_batch;
 use burn::prelude::*;
-use burn::tensor::activation::softmax;
 use burn::tensor::TensorData;
 use me_env::batch::{Action, BatchEnv, Observation};
 use me_model::tokenizer::TokenBatch;
 use me_model::{Agent, StepOutput};
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::{HashSet, VecDeque};
 
@@ -70,18 +67,18 @@ pub struct Rollout {
     pub final_distance: Vec<f64>,
 }
 
-struct EpState {
-    map: TopoMap,
-    plan: VecDeque<usize>,
+pub(crate) struct EpState {
+    pub(crate) map: TopoMap,
+    pub(crate) plan: VecDeque<usize>,
     /// The plan's moves count toward `T` (not for `jump`).
-    plan_counts: bool,
-    moves: usize,
-    all_moves: usize,
-    after_exploit: bool,
-    chosen: HashSet<usize>,
-    progress: Vec<(usize, f32)>,
-    stop: bool,
-    record: EpisodeRecord,
+    pub(crate) plan_counts: bool,
+    pub(crate) moves: usize,
+    pub(crate) all_moves: usize,
+    pub(crate) after_exploit: bool,
+    pub(crate) chosen: HashSet<usize>,
+    pub(crate) progress: Vec<(usize, f32)>,
+    pub(crate) stop: bool,
+    pub(crate) record: EpisodeRecord,
 }
 
 /// A tensor's values on the host, row-major.
@@ -274,217 +271,4 @@ pub fn word_mask(lens: &[usize], l: usize, device: &Device) -> Tensor<2, Bool> {
         .flat_map(|&n| (0..l).map(move |j| j < n))
         .collect();
     Tensor::from_data(TensorData::new(v, [lens.len(), l]), device)
-}
-
-/// One batched model step for the deciding episodes, then each one's choice.
-#[allow(clippy::too_many_arguments)]
-fn decide(
-    agent: &Agent,
-    env: &BatchEnv,
-    infos: &[EpisodeInfo],
-    spectra: &NodeSpectra,
-    opts: RolloutOptions,
-    rng: &mut ChaCha8Rng,
-    device: &Device,
-    obs: &[Observation],
-    active: &[usize],
-    deciders: &[usize],
-    st: &mut [EpState],
-    words: &Tensor<3>,
-    words_len: &[usize],
-    l: usize,
-    fresh_rows: &[Option<usize>],
-    fresh_emb: &Option<Tensor<3>>,
-    dim: usize,
-    max_embed: usize,
-) -> Result<DecisionStep> {
-    let rows: Vec<usize> = deciders.iter().map(|&k| active[k]).collect();
-    let tokens: Vec<MapTokens> = deciders
-        .iter()
-        .map(|&k| {
-            let i = active[k];
-            st[i]
-                .map
-                .tokens(env.graph(i), obs[k].node, obs[k].heading, max_embed)
-        })
-        .collect();
-    let idx = |v: &[usize]| {
-        Tensor::<1, Int>::from_data(
-            TensorData::new(v.iter().map(|&x| x as i64).collect::<Vec<_>>(), [v.len()]),
-            device,
-        )
-    };
-    let w = words.clone().select(0, idx(&rows));
-    let lens: Vec<usize> = rows.iter().map(|&i| words_len[i]).collect();
-    let mut input = step_input(&tokens, dim, w, word_mask(&lens, l, device), device);
-
-    // The panorama encoder learns through this step's fresh views: the current node's
-    // embedding is their mean and each candidate's running mean holds its view with weight
-    // 1 / seen. `S @ (v - detach(v))` adds exactly those paths: zero in value, the right
-    // gradient.
-    if let Some(views) = fresh_emb {
-        let n = rows.len();
-        let tn = tokens.iter().map(|t| t.nodes.len()).max().unwrap_or(1);
-        let mut sel = vec![0.0f32; n * tn * 36];
-        let mut pick = vec![0usize; n];
-        for (r, (&k, tok)) in deciders.iter().zip(&tokens).enumerate() {
-            let Some(row) = fresh_rows[k] else { continue };
-            pick[r] = row;
-            let m = &st[active[k]].map;
-            let base = r * tn * 36;
-            sel[base + tok.current * 36..base + (tok.current + 1) * 36].fill(1.0 / 36.0);
-            for c in &obs[k].candidates {
-                let (Some(j), Some(mn)) = (
-                    tok.nodes.iter().position(|&x| x == Some(c.node)),
-                    m.node(c.node),
-                ) else {
-                    continue;
-                };
-                if !mn.visited && mn.seen() > 0 {
-                    sel[base + j * 36 + c.view_index] += 1.0 / mn.seen() as f32;
-                }
-            }
-        }
-        let e = views.clone().select(0, idx(&pick));
-        let s = Tensor::<3>::from_data(TensorData::new(sel, [n, tn, 36]), device);
-        input.node_visual = input.node_visual + s.matmul(e.clone() - e.detach());
-    }
-    let out = agent.step(input);
-    let probs = host(softmax(out.logits.clone(), 1));
-    let tn = tokens.iter().map(|t| t.nodes.len()).max().unwrap_or(1);
-    let p_explore = host(out.p_explore());
-    let progress = host(out.progress.clone());
-    let mut expert = Vec::with_capacity(rows.len());
-    let mut taken = Vec::with_capacity(rows.len());
-    let mut on_path = Vec::with_capacity(rows.len());
-    let mut goal_distance = Vec::with_capacity(rows.len());
-    for (r, (&k, tok)) in deciders.iter().zip(&tokens).enumerate() {
-        let i = active[k];
-        let g = env.graph(i);
-        let info = &infos[i];
-        let here = obs[k].node;
-        let s = &mut st[i];
-        let e = (!info.goals.is_empty()).then(|| teacher_token(g, tok, here, &info.goals));
-        expert.push(e);
-        on_path.push(info.path.contains(&here));
-        goal_distance.push(info.goal_distance(g, here));
-        match s.progress.iter_mut().find(|(v, _)| *v == here) {
-            Some(p) => p.1 = progress[r],
-            None => s.progress.push((here, progress[r])),
-        }
-        let mut step = StepRecord {
-            t: s.moves,
-            viewpoint: g.id(here).to_string(),
-            mode: Mode::Explore,
-            p_explore: p_explore[r],
-            progress: progress[r],
-            target: None,
-            goal_score: None,
-        };
-        let gated = !matches!(opts.drive, Drive::Teacher { .. })
-            && opts.exploit != ExploitPolicy::None
-            && !s.after_exploit
-            && p_explore[r] < 0.5;
-        let goal = if gated {
-            let ctx = GoalContext {
-                graph: g,
-                map: &s.map,
-                start: info.start,
-                current: here,
-                progress: &s.progress,
-                spectra: spectra.get(&obs[k].scan).map_or(&[], |v| v.as_slice()),
-                references: &info.references,
-                chosen: &s.chosen,
-                goals: &info.goals,
-            };
-            local_goal(opts.exploit, &ctx, rng)
-        } else {
-            None
-        };
-        let row = &probs[r * tn..r * tn + tok.nodes.len()];
-        let target = match goal {
-            Some(lg) => {
-                s.chosen.insert(lg.node);
-                s.after_exploit = true;
-                s.plan_counts = opts.exploit != ExploitPolicy::Jump;
-                step.mode = Mode::Exploit;
-                step.goal_score = Some(lg.score);
-                taken.push(None);
-                Some(lg.node)
-            }
-            None => {
-                s.after_exploit = false;
-                s.plan_counts = true;
-                let t = match opts.drive {
-                    Drive::Teacher { detour } => {
-                        let e = e.unwrap_or(0);
-                        let off: Vec<usize> = (1..tok.nodes.len())
-                            .filter(|&j| {
-                                tok.allowed[j]
-                                    && tok.nodes[j].is_some_and(|v| !info.path.contains(&v))
-                            })
-                            .collect();
-                        if e != 0 && !off.is_empty() && rng.gen::<f64>() < detour {
-                            off[rng.gen_range(0..off.len())]
-                        } else {
-                            e
-                        }
-                    }
-                    Drive::Sample => sample(row, rng),
-                    Drive::Argmax => argmax(row),
-                };
-                taken.push(Some(t));
-                tok.nodes[t]
-            }
-        };
-        match target {
-            None => s.stop = true,
-            Some(v) => {
-                let path = s.map.shortest_path(here, v).ok_or_else(|| {
-                    TrainError::Invalid(format!("no path in the map to node {v}"))
-                })?;
-                s.plan = path.into_iter().skip(1).collect();
-                if s.plan.is_empty() {
-                    s.stop = true;
-                }
-            }
-        }
-        s.record.stopped = s.stop;
-        step.target = target.map(|v| g.id(v).to_string());
-        s.record.steps.push(step);
-    }
-    Ok(DecisionStep {
-        rows,
-        out,
-        tokens,
-        expert,
-        taken,
-        on_path,
-        goal_distance,
-        words: lens,
-    })
-}
-
-/// Index of the largest probability (the first on ties).
-pub fn argmax(p: &[f32]) -> usize {
-    let mut best = 0;
-    for (j, &x) in p.iter().enumerate() {
-        if x > p[best] {
-            best = j;
-        }
-    }
-    best
-}
-
-/// A draw from the categorical distribution `p` (sums to ~1).
-pub fn sample(p: &[f32], rng: &mut ChaCha8Rng) -> usize {
-    let total: f32 = p.iter().sum();
-    let mut u = rng.gen::<f32>() * total;
-    for (j, &x) in p.iter().enumerate() {
-        if u < x {
-            return j;
-        }
-        u -= x;
-    }
-    argmax(p)
 }

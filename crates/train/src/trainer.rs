@@ -6,9 +6,9 @@
 //! Determinism: iteration `i` draws its batch, its sampling and burn's dropout from seeds
 //! derived from (`seed`, `i`) only, so a resumed run repeats an uninterrupted one.
 
-use crate::checkpoint::{checkpoint_names, RunDir, RunState};
-use crate::error::{io_err, Result, TrainError};
-use crate::evaluate::evaluate;
+use crate::checkpoint::{append, checkpoint_names, truncate_log, RunDir, RunState};
+use crate::error::{Result, TrainError};
+use crate::evaluate::{eval_subset, evaluate};
 use crate::objective::{a2c_objective, dagger_objective, A2cSettings, Objective};
 use crate::optim::{clip_global_norm, learning_rate};
 use crate::rollout::{rollout, Drive, RolloutOptions};
@@ -24,7 +24,6 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde_json::{json, Value};
-use std::io::Write;
 use std::time::Instant;
 
 /// The seed of one purpose at one iteration.
@@ -78,17 +77,6 @@ pub fn load_any(agent: &mut Agent, path: &std::path::Path) -> Result<()> {
     Ok(())
 }
 
-/// The `n` episodes evaluated during training: evenly spread over the split (all when 0).
-pub fn eval_subset(episodes: Vec<Episode>, n: usize) -> Vec<Episode> {
-    if n == 0 || n >= episodes.len() {
-        return episodes;
-    }
-    let step = episodes.len() as f64 / n as f64;
-    (0..n)
-        .map(|k| episodes[(k as f64 * step) as usize].clone())
-        .collect()
-}
-
 struct Batches {
     n: usize,
     seed: u64,
@@ -119,10 +107,7 @@ fn success_rate(eps: &[Episode], final_d: &[f64]) -> f64 {
     let ok = eps
         .iter()
         .zip(final_d)
-        .filter(|(e, &d)| match e.rule {
-            me_env::episode::SuccessRule::Radius => d <= me_env::episode::SUCCESS_RADIUS,
-            me_env::episode::SuccessRule::AtGoal => d <= 1e-9,
-        })
+        .filter(|(e, &d)| crate::objective::succeeds(e.rule, d))
         .count();
     100.0 * ok as f64 / eps.len().max(1) as f64
 }
@@ -291,37 +276,6 @@ pub struct TrainReport {
     pub best_iter: Option<usize>,
     pub last_eval: Vec<Value>,
     pub seconds: f64,
-}
-
-fn append(path: &std::path::Path, lines: &[Value]) -> Result<()> {
-    let mut f = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(path)
-        .map_err(io_err(path))?;
-    for l in lines {
-        writeln!(f, "{l}").map_err(io_err(path))?;
-    }
-    Ok(())
-}
-
-/// Keeps the log lines of iterations up to `iter` (a resumed run rewrites what followed).
-fn truncate_log(path: &std::path::Path, iter: usize) -> Result<()> {
-    if !path.exists() {
-        return Ok(());
-    }
-    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
-    let kept: String = text
-        .lines()
-        .filter(|l| {
-            serde_json::from_str::<Value>(l)
-                .ok()
-                .and_then(|v| v["iter"].as_u64())
-                .is_some_and(|i| i as usize <= iter)
-        })
-        .map(|l| format!("{l}\n"))
-        .collect();
-    Ok(me_env::io::write_atomic(path, kept.as_bytes())?)
 }
 
 /// Trains per the setup's config into its run folder; `resume` continues from the folder's
