@@ -105,6 +105,7 @@ pub fn run(a: BenchTrainArgs) -> Result<ExitCode> {
         "flex / ndarray (baseline): {:.2}x episodes/s",
         results[1].episodes_per_s / results[0].episodes_per_s
     );
+    let full = setup.episodes(&a.split)?.len();
     let eps = me_train::evaluate::eval_subset(setup.episodes(&a.split)?, a.eval_episodes);
     let infos = setup.prepare(&eps)?;
     for kind in [DeviceKind::Ndarray, DeviceKind::Flex] {
@@ -125,13 +126,14 @@ pub fn run(a: BenchTrainArgs) -> Result<ExitCode> {
             &|_| {},
         )?;
         let s = t0.elapsed().as_secs_f64();
+        let projected = s * full as f64 / eps.len().max(1) as f64;
         println!(
-            "eval {kind:?} {} ({} episodes, {:?}): {s:.1} s, {:.1} episodes/s ({:.2}x the 120 s budget), peak RSS so far {:.0} MB",
+            "eval {kind:?} {} ({} of {full} episodes, {:?}, untrained weights): {s:.1} s, {:.1} episodes/s; all {full}: {projected:.0} s = {:.2}x the 120 s budget; peak RSS so far {:.0} MB",
             a.split,
             eps.len(),
             c.train.exploit,
             eps.len() as f64 / s,
-            s / 120.0,
+            projected / 120.0,
             peak_rss_mb()
         );
     }
