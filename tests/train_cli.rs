@@ -142,6 +142,22 @@ fn train_eval_export_and_reload() {
         step["p_explore"].is_number() && step["progress"].is_number(),
         "{step}"
     );
+    // The pictures: the episode's map (eval folder of the run) and the training curves.
+    let id = ep["instr_id"].as_str().unwrap();
+    ok(&[
+        "eval",
+        "--config",
+        &cfg,
+        "--checkpoint",
+        s(&ck),
+        "--split",
+        "val_unseen",
+    ]);
+    let svg = dir.path().join("ep.svg");
+    ok(&["viz", "--run", s(&run), "--episode", id, "--out", s(&svg)]);
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("<circle"));
+    ok(&["plot", "--run", s(&run)]);
+    assert!(run.join("plots/loss.svg").exists() && run.join("plots/val_unseen_sr.svg").exists());
 }
 
 fn run_ok(args: &[&str]) -> std::process::Output {
