@@ -284,6 +284,18 @@ fn bad_configs_and_checkpoints_fail_cleanly() {
         &["/nonexistent/data", "does not exist"],
     );
     fails(&["train", "--config", s(&bad)], &["--data-dir"]);
+    // A split that does not exist: named, and no run folder is left behind.
+    let cfg0 = tiny_config(dir.path(), "");
+    let text = std::fs::read_to_string(&cfg0)
+        .unwrap()
+        .replace("[data]\n", "[data]\ntrain_split = \"nosuch\"\n");
+    std::fs::write(&bad, text).unwrap();
+    let never = dir.path().join("never-run");
+    fails(
+        &["train", "--config", s(&bad), "--out", s(&never)],
+        &["nosuch"],
+    );
+    assert!(!never.exists(), "a failed start leaves no run folder");
     // A checkpoint of another architecture: named tensors, nothing written.
     let cfg = tiny_config(dir.path(), "");
     let run_dir = dir.path().join("r");

@@ -290,10 +290,26 @@ pub fn train(
     let c = &setup.config;
     let t = &c.train;
     let start = Instant::now();
-    let run = RunDir::new(&t.out)?;
+    // Episodes first: a config whose data is missing leaves no run folder behind.
+    hooks.phase("preparing episodes");
+    let train_eps = setup.episodes(&c.data.train_split)?;
+    let train_infos = setup.prepare(&train_eps)?;
+    if train_eps.is_empty() {
+        return Err(TrainError::Invalid(format!(
+            "split {} has no episodes",
+            c.data.train_split
+        )));
+    }
+    let mut splits = Vec::new();
+    for s in &c.data.val_splits {
+        let eps = eval_subset(setup.episodes(s)?, t.eval_episodes);
+        let infos = setup.prepare(&eps)?;
+        splits.push((s.clone(), eps, infos));
+    }
     let device = c.model.device.device(true);
     device.seed(c.seed);
     let mut agent = initial_agent(setup, &device)?;
+    let run = RunDir::new(&t.out)?;
     let mut optim: ModuleOptimizer = AdamWConfig::new()
         .with_weight_decay(t.weight_decay as f32)
         .init();
@@ -329,21 +345,6 @@ pub fn train(
         run.write("config.toml", config_text.as_bytes())?;
         let agent_json = serde_json::to_string_pretty(&setup.agent).expect("config serialises");
         run.write("agent.json", agent_json.as_bytes())?;
-    }
-    hooks.phase("preparing episodes");
-    let train_eps = setup.episodes(&c.data.train_split)?;
-    let train_infos = setup.prepare(&train_eps)?;
-    if train_eps.is_empty() {
-        return Err(TrainError::Invalid(format!(
-            "split {} has no episodes",
-            c.data.train_split
-        )));
-    }
-    let mut splits = Vec::new();
-    for s in &c.data.val_splits {
-        let eps = eval_subset(setup.episodes(s)?, t.eval_episodes);
-        let infos = setup.prepare(&eps)?;
-        splits.push((s.clone(), eps, infos));
     }
     let total = t.iters + t.a2c_iters;
     let mut batches = Batches {
