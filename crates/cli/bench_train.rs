@@ -105,8 +105,9 @@ pub fn run(a: BenchTrainArgs) -> Result<ExitCode> {
         "flex / ndarray (baseline): {:.2}x episodes/s",
         results[1].episodes_per_s / results[0].episodes_per_s
     );
-    let full = setup.episodes(&a.split)?.len();
-    let eps = me_train::evaluate::eval_subset(setup.episodes(&a.split)?, a.eval_episodes);
+    let all = setup.episodes(&a.split)?;
+    let full = all.len();
+    let eps = me_train::evaluate::eval_subset(all, a.eval_episodes);
     let infos = setup.prepare(&eps)?;
     for kind in [DeviceKind::Ndarray, DeviceKind::Flex] {
         let device = kind.device(false);

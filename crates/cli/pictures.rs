@@ -75,10 +75,7 @@ fn find_episode(
 pub fn viz(a: VizArgs) -> Result<ExitCode> {
     let cfg_path = a.run.join("config.toml");
     let mut c = RunConfig::load(&cfg_path)?;
-    if c.data.world == "dir" {
-        let env = std::env::var_os("METAEXPLORE_DATA").map(PathBuf::from);
-        c.data.dir = a.data_dir.clone().or(env).or(c.data.dir.take());
-    }
+    crate::run::resolve_data_dir(&mut c, a.data_dir.clone());
     let (split, record, preds) =
         find_episode(&a.run.join("eval"), &a.episode, a.exploit.as_deref())?;
     let dir = if c.data.world == "dir" {

@@ -85,6 +85,15 @@ pub struct ExportArgs {
     pub out: PathBuf,
 }
 
+/// The data directory of a `data.world = "dir"` config: the flag, else METAEXPLORE_DATA, else
+/// the config's `data.dir`.
+pub fn resolve_data_dir(c: &mut RunConfig, flag: Option<PathBuf>) {
+    if c.data.world == "dir" {
+        let env = std::env::var_os("METAEXPLORE_DATA").map(PathBuf::from);
+        c.data.dir = flag.or(env).or(c.data.dir.take());
+    }
+}
+
 /// Loads the config and applies the overrides.
 pub fn load_config(a: &ConfigArgs) -> Result<RunConfig> {
     let mut c = RunConfig::load(&a.config)?;
@@ -92,10 +101,7 @@ pub fn load_config(a: &ConfigArgs) -> Result<RunConfig> {
         c.seed = s;
     }
     match c.data.world.as_str() {
-        "dir" => {
-            let env = std::env::var_os("METAEXPLORE_DATA").map(PathBuf::from);
-            c.data.dir = a.data_dir.clone().or(env).or(c.data.dir.take());
-        }
+        "dir" => resolve_data_dir(&mut c, a.data_dir.clone()),
         _ if a.data_dir.is_some() => {
             return Err(anyhow!(
                 "{}: data.world = \"synth\" (the built-in synthetic world); --data-dir applies to \

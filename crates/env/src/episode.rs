@@ -65,6 +65,17 @@ pub enum SuccessRule {
     AtGoal,
 }
 
+impl SuccessRule {
+    /// Whether a stop at geodesic distance `d` from the nearest goal succeeds, as the scorer
+    /// decides it (`AtGoal`: standing on a goal, distance 0).
+    pub fn succeeds(self, d: f64) -> bool {
+        match self {
+            SuccessRule::Radius => d < SUCCESS_RADIUS,
+            SuccessRule::AtGoal => d <= 1e-9,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Episode {
     /// `"{path_id}_{j}"` for instruction j of a path (REVERIE: `"{id}_{j}"`).

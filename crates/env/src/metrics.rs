@@ -11,13 +11,17 @@ pub fn trajectory_length(g: &NavGraph, path: &[usize]) -> f64 {
     path.windows(2).map(|w| g.dist(w[0], w[1])).sum()
 }
 
-/// NE: geodesic distance from the final node to the nearest goal.
-pub fn nav_error(g: &NavGraph, path: &[usize], goals: &[usize]) -> f64 {
-    let last = *path.last().expect("non-empty path");
+/// Geodesic distance from `node` to the nearest of `goals` (infinite without goals).
+pub fn goal_distance(g: &NavGraph, node: usize, goals: &[usize]) -> f64 {
     goals
         .iter()
-        .map(|&t| g.dist(last, t))
+        .map(|&t| g.dist(node, t))
         .fold(f64::INFINITY, f64::min)
+}
+
+/// NE: geodesic distance from the final node to the nearest goal.
+pub fn nav_error(g: &NavGraph, path: &[usize], goals: &[usize]) -> f64 {
+    goal_distance(g, *path.last().expect("non-empty path"), goals)
 }
 
 /// Oracle error: the smallest distance to the nearest goal of any node on the path.

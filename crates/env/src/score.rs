@@ -147,7 +147,7 @@ pub fn score_episode(world: &World, ep: &Episode, pred: &Prediction) -> Result<E
     let ne = nav_error(g, &path, &goals);
     let oe = oracle_error(g, &path, &goals);
     let (success, oracle_success) = match ep.rule {
-        SuccessRule::Radius => (ne < SUCCESS_RADIUS, oe < SUCCESS_RADIUS),
+        SuccessRule::Radius => (ep.rule.succeeds(ne), ep.rule.succeeds(oe)),
         SuccessRule::AtGoal => (
             goals.contains(&last),
             path.iter().any(|p| goals.contains(p)),

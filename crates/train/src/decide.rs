@@ -64,10 +64,10 @@ pub(crate) fn decide(
     // The panorama encoder learns through this step's fresh views: the current node's
     // embedding is their mean and each candidate's running mean holds its view with weight
     // 1 / seen. `S @ (v - detach(v))` adds exactly those paths: zero in value, the right
-    // gradient.
+    // gradient. `tn`: the padded token count N of this step.
+    let tn = tokens.iter().map(|t| t.nodes.len()).max().unwrap_or(1);
     if let Some(views) = fresh_emb {
         let n = rows.len();
-        let tn = tokens.iter().map(|t| t.nodes.len()).max().unwrap_or(1);
         let mut sel = vec![0.0f32; n * tn * 36];
         let mut pick = vec![0usize; n];
         for (r, (&k, tok)) in deciders.iter().zip(&tokens).enumerate() {
@@ -94,7 +94,7 @@ pub(crate) fn decide(
     }
     let out = agent.step(input);
     let probs = host(softmax(out.logits.clone(), 1));
-    let tn = tokens.iter().map(|t| t.nodes.len()).max().unwrap_or(1);
+
     let p_explore = host(out.p_explore());
     let progress = host(out.progress.clone());
     let mut expert = Vec::with_capacity(rows.len());

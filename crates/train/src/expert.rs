@@ -3,6 +3,7 @@
 //! distances), or stop once the agent stands at a goal.
 
 use crate::map::MapTokens;
+use me_env::metrics::goal_distance;
 use me_env::NavGraph;
 
 /// The teacher's token for one step: 0 (stop) when `current` is a goal, else the allowed node
@@ -13,16 +14,10 @@ pub fn teacher_token(g: &NavGraph, tokens: &MapTokens, current: usize, goals: &[
     if goals.contains(&current) {
         return 0;
     }
-    let to_goal = |v: usize| {
-        goals
-            .iter()
-            .map(|&t| g.dist(v, t))
-            .fold(f64::INFINITY, f64::min)
-    };
     let mut best = (0, f64::INFINITY);
     for (i, (node, &ok)) in tokens.nodes.iter().zip(&tokens.allowed).enumerate() {
         if let (Some(v), true) = (node, ok) {
-            let cost = g.dist(current, *v) + to_goal(*v);
+            let cost = g.dist(current, *v) + goal_distance(g, *v, goals);
             if cost < best.1 - 1e-9 {
                 best = (i, cost);
             }

@@ -9,7 +9,7 @@ use crate::rollout::{host, DecisionStep, Rollout};
 use burn::prelude::*;
 use burn::tensor::activation::log_softmax;
 use burn::tensor::TensorData;
-use me_env::episode::{SuccessRule, SUCCESS_RADIUS};
+use me_env::episode::SuccessRule;
 use std::collections::BTreeMap;
 
 /// A scalar objective `[1]` and its terms (unweighted, for the log).
@@ -143,14 +143,6 @@ pub struct A2cSettings<'a> {
     pub weights: &'a LossWeights,
 }
 
-/// Whether stopping at geodesic distance `d` from the goal succeeds under `rule`.
-pub fn succeeds(rule: SuccessRule, d: f64) -> bool {
-    match rule {
-        SuccessRule::Radius => d <= SUCCESS_RADIUS,
-        SuccessRule::AtGoal => d <= 1e-9,
-    }
-}
-
 /// A2C's `L_fine` (DESIGN.md 5): rewards from geodesic progress between decisions and +-2 for
 /// the stop, discounted returns (0 after a stop or a budget cut), the critic as baseline.
 /// `parts` also holds the mean episode return, for the log.
@@ -190,7 +182,7 @@ pub fn a2c_objective(
                 .get(j)
                 .is_some_and(|x| x.target.is_none());
             let rw = if stop {
-                step_reward(here, here, Some(succeeds(s.rules[i], here)))
+                step_reward(here, here, Some(s.rules[i].succeeds(here)))
             } else {
                 let next = seq.get(j + 1).map_or(r.final_distance[i], |&(k2, r2)| {
                     r.decisions[k2].goal_distance[r2]

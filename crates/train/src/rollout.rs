@@ -112,9 +112,8 @@ pub fn rollout(
             .unwrap_or(1)
             .max(1),
     };
-    let (ids, _) = batch.tensors(device);
+    let (ids, all_mask) = batch.tensors(device);
     let words_len: Vec<usize> = infos.iter().map(|i| i.tokens.len()).collect();
-    let all_mask = word_mask(&words_len, batch.len, device);
     let words = agent.encode_language(ids, all_mask);
     let mut st: Vec<EpState> = (0..b)
         .map(|i| EpState {
@@ -140,10 +139,26 @@ pub fn rollout(
     let mut decisions = Vec::new();
     let cap = opts.max_steps * 4;
     loop {
-        let active: Vec<usize> = (0..b).filter(|&i| !env_done(env, i)).collect();
-        if active.is_empty() {
+        let live: Vec<usize> = (0..b).filter(|&i| !env.is_done(i)).collect();
+        if live.is_empty() {
             break;
         }
+        // Budget: an episode that has used T (or the cap) stops at this step.
+        for &i in &live {
+            let s = &mut st[i];
+            if s.moves >= opts.max_steps || s.all_moves >= cap {
+                s.stop = true;
+            }
+        }
+        // Observe only who needs it: a node not yet in the map (its panorama enters it) or a
+        // decision; walking a plan through visited nodes needs no observation.
+        let active: Vec<usize> = live
+            .into_iter()
+            .filter(|&i| {
+                let s = &st[i];
+                s.map.node(env.node(i)).is_none_or(|n| !n.visited) || (s.plan.is_empty() && !s.stop)
+            })
+            .collect();
         let obs: Vec<Observation> = active
             .iter()
             .map(|&i| env.observe_one(i))
@@ -180,15 +195,9 @@ pub fn rollout(
             fresh_emb = Some(views);
         }
         // Who decides now: not walking a plan, budget left.
-        let mut deciders = Vec::new();
-        for (k, &i) in active.iter().enumerate() {
-            let s = &mut st[i];
-            if s.moves >= opts.max_steps || s.all_moves >= cap {
-                s.stop = true;
-            } else if s.plan.is_empty() {
-                deciders.push(k);
-            }
-        }
+        let deciders: Vec<usize> = (0..active.len())
+            .filter(|&k| st[active[k]].plan.is_empty() && !st[active[k]].stop)
+            .collect();
         if !deciders.is_empty() {
             let d = decide(
                 agent,
@@ -254,10 +263,6 @@ pub fn rollout(
         decisions,
         final_distance,
     })
-}
-
-fn env_done(env: &BatchEnv, i: usize) -> bool {
-    env.is_done(i)
 }
 
 fn env_dim(obs: &[Observation]) -> usize {

@@ -28,6 +28,8 @@ pub struct Setup {
     /// Reference SOS per mpcat40 category (`None`: no statistics for it).
     pub references: Vec<Option<Sos>>,
     pub vocab: ObjectVocab,
+    /// The pretrained language encoder's folder (size `minilm`), resolved once.
+    pub pretrained: Option<PathBuf>,
 }
 
 /// What the agent loop needs of an episode besides its observations.
@@ -49,10 +51,7 @@ pub struct EpisodeInfo {
 impl EpisodeInfo {
     /// Geodesic distance from `node` to the nearest goal (infinite without goals).
     pub fn goal_distance(&self, g: &me_env::NavGraph, node: usize) -> f64 {
-        self.goals
-            .iter()
-            .map(|&t| g.dist(node, t))
-            .fold(f64::INFINITY, f64::min)
+        me_env::metrics::goal_distance(g, node, &self.goals)
     }
 }
 
@@ -99,16 +98,18 @@ impl Setup {
             _ => FeatureSource::Objects(loaded.world.annotations.clone()),
         };
         let m = &config.model;
-        let (tokenizer, lang) = match m.size.as_str() {
-            "minilm" => {
-                let p = resolve(
-                    dir,
-                    m.pretrained.as_deref().unwrap_or(Path::new("minilm-l6")),
-                );
+        let pretrained = (m.size == "minilm").then(|| {
+            resolve(
+                dir,
+                m.pretrained.as_deref().unwrap_or(Path::new("minilm-l6")),
+            )
+        });
+        let (tokenizer, lang) = match &pretrained {
+            Some(p) => {
                 let tok = InstructionTokenizer::from_file(&p.join("tokenizer.json"), m.max_words)?;
                 (tok, BertConfig::from_hf_json(&p.join("config.json"))?)
             }
-            _ => {
+            None => {
                 let tok =
                     InstructionTokenizer::from_file(&resolve(dir, &m.tokenizer), m.max_words)?;
                 let lang = BertConfig::new()
@@ -148,6 +149,7 @@ impl Setup {
             spectra,
             references,
             vocab,
+            pretrained,
         })
     }
 

@@ -12,7 +12,7 @@ use crate::evaluate::{eval_subset, evaluate};
 use crate::objective::{a2c_objective, dagger_objective, A2cSettings, Objective};
 use crate::optim::{clip_global_norm, learning_rate};
 use crate::rollout::{rollout, Drive, RolloutOptions};
-use crate::setup::{resolve, EpisodeInfo, Setup};
+use crate::setup::{EpisodeInfo, Setup};
 use burn::module::Module;
 use burn::optim::{AdamWConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
@@ -46,14 +46,7 @@ impl TrainHooks for NoHooks {}
 pub fn initial_agent(setup: &Setup, device: &Device) -> Result<Agent> {
     let c = &setup.config;
     let mut agent = setup.agent.init(device);
-    if c.model.size == "minilm" {
-        let dir = resolve(
-            c.data.dir.as_deref(),
-            c.model
-                .pretrained
-                .as_deref()
-                .unwrap_or("minilm-l6".as_ref()),
-        );
+    if let Some(dir) = &setup.pretrained {
         agent
             .lang
             .load_hf_safetensors(&dir.join("model.safetensors"))?;
@@ -107,7 +100,7 @@ fn success_rate(eps: &[Episode], final_d: &[f64]) -> f64 {
     let ok = eps
         .iter()
         .zip(final_d)
-        .filter(|(e, &d)| crate::objective::succeeds(e.rule, d))
+        .filter(|(e, &d)| e.rule.succeeds(d))
         .count();
     100.0 * ok as f64 / eps.len().max(1) as f64
 }
