@@ -7,6 +7,7 @@ use crate::run::{load_config, open_setup, ConfigArgs};
 use anyhow::Result;
 use me_model::DeviceKind;
 use me_train::evaluate::evaluate;
+use me_train::language::WordCache;
 use me_train::trainer::{train, NoHooks};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -118,6 +119,7 @@ pub fn run(a: BenchTrainArgs) -> Result<ExitCode> {
         evaluate(
             &setup,
             &agent,
+            &WordCache::frozen(),
             &device,
             &eps,
             &infos,

@@ -7,6 +7,7 @@ use me_env::io::write_atomic;
 use me_train::config::RunConfig;
 use me_train::evaluate::evaluate;
 use me_train::exploit::ExploitPolicy;
+use me_train::language::WordCache;
 use me_train::setup::Setup;
 use me_train::trainer::{load_any, train, TrainHooks};
 use serde_json::{json, Value};
@@ -228,6 +229,8 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let splits: Vec<&str> = a.split.split(',').map(str::trim).collect();
     let mut all = Vec::new();
+    // The agent is fixed: each instruction is encoded once for every split and policy.
+    let language = WordCache::frozen();
     for split in &splits {
         let eps = me_train::evaluate::eval_subset(setup.episodes(split)?, a.limit);
         let infos = setup.prepare(&eps)?;
@@ -243,6 +246,7 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
             let r = evaluate(
                 &setup,
                 &agent,
+                &language,
                 &device,
                 &eps,
                 &infos,

@@ -7,6 +7,7 @@ use crate::lang::{BertConfig, BertEncoder};
 use crate::node::{NodeEmbedding, NodeEmbeddingConfig};
 use crate::pano::{PanoEncoder, PanoEncoderConfig};
 use burn::module::Module;
+use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::Bool;
 
@@ -30,6 +31,13 @@ pub struct AgentConfig {
     pub bidirectional: bool,
     #[config(default = 0.1)]
     pub dropout: f64,
+    /// Width and heads of the map layers (panorama, nodes, cross-modal, heads); `None` = the
+    /// language encoder's. A narrower map than MiniLM's 384 adds a word projection and cuts
+    /// the cost of every step (the 80-wide `objects` features need far less than 384).
+    #[config(default = "None")]
+    pub map_hidden: Option<usize>,
+    #[config(default = "None")]
+    pub map_heads: Option<usize>,
 }
 
 impl AgentConfig {
@@ -53,16 +61,23 @@ impl AgentConfig {
         .with_cross_layers(2)
     }
 
+    /// Width `D` of the map layers (and of [`Agent::encode_language`]'s output).
     pub fn hidden(&self) -> usize {
-        self.lang.hidden
+        self.map_hidden.unwrap_or(self.lang.hidden)
+    }
+
+    pub fn heads(&self) -> usize {
+        self.map_heads.unwrap_or(self.lang.heads)
     }
 
     pub fn init(&self, device: &Device) -> Agent {
         let d = self.hidden();
-        let heads = self.lang.heads;
+        let heads = self.heads();
         let ffn = FfnConfig::new(d);
         Agent {
             lang: self.lang.init(device),
+            word_proj: (d != self.lang.hidden)
+                .then(|| LinearConfig::new(self.lang.hidden, d).init(device)),
             pano: PanoEncoderConfig::new(self.view_dim, d)
                 .with_layers(self.pano_layers)
                 .with_heads(heads)
@@ -101,6 +116,8 @@ impl AgentConfig {
 #[derive(Module, Debug)]
 pub struct Agent {
     pub lang: BertEncoder,
+    /// Language width -> map width, when they differ.
+    pub word_proj: Option<Linear>,
     pub pano: PanoEncoder,
     pub nodes: NodeEmbedding,
     pub cross: Vec<CrossModalLayer>,
@@ -168,9 +185,17 @@ impl StepOutput {
 }
 
 impl Agent {
-    /// `ids`, `mask`: `[B, L]` -> words `[B, L, D]`.
+    /// `ids`, `mask`: `[B, L]` -> words `[B, L, D]` (map width).
     pub fn encode_language(&self, ids: Tensor<2, Int>, mask: Tensor<2, Bool>) -> Tensor<3> {
-        self.lang.forward(ids, mask)
+        self.project_words(self.lang.forward(ids, mask))
+    }
+
+    /// `[B, L, D_lang]` -> `[B, L, D]`: identity unless the map is narrower.
+    pub fn project_words(&self, words: Tensor<3>) -> Tensor<3> {
+        match &self.word_proj {
+            Some(p) => p.forward(words),
+            None => words,
+        }
     }
 
     /// `[B, 36, F]`, `[B, 36, 4]`, `[B, 36]` -> per-view embeddings `[B, 36, D]`.

@@ -39,8 +39,23 @@ fn logits(agent: &me_model::Agent, c: &AgentConfig, dev: &Device) -> Vec<f32> {
 
 #[test]
 fn round_trip_is_exact_and_the_file_describes_itself() {
+    round_trip(config());
+}
+
+#[test]
+fn a_map_narrower_than_the_language_round_trips_with_its_word_projection() {
+    let c = config().with_map_hidden(Some(32)).with_map_heads(Some(2));
+    let agent = c.init(&device());
+    let proj = agent
+        .word_proj
+        .as_ref()
+        .expect("a narrower map has a word projection");
+    assert_eq!(proj.weight.val().dims(), [128, 32]);
+    round_trip(c);
+}
+
+fn round_trip(c: AgentConfig) {
     let dev = device();
-    let c = config();
     let agent = c.init(&dev);
     let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("agent.safetensors");

@@ -62,6 +62,11 @@ pub struct ModelConfig {
     /// Keep the language encoder's weights fixed (the pretrained MiniLM): much cheaper
     /// backward and optimiser steps.
     pub freeze_language: bool,
+    /// Width and heads of the map layers (panorama encoder, node tokens, cross-modal layers,
+    /// heads), set together; 0 = the language encoder's (384 / 12 for MiniLM). A narrower map adds a learnt
+    /// word projection and makes every navigation step several times cheaper.
+    pub map_hidden: usize,
+    pub map_heads: usize,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -143,6 +148,8 @@ impl Default for ModelConfig {
             max_words: 80,
             dropout: 0.1,
             freeze_language: false,
+            map_hidden: 0,
+            map_heads: 0,
         }
     }
 }
@@ -245,6 +252,15 @@ impl RunConfig {
                 m.hidden, m.heads
             ));
         }
+        let map_set = m.map_hidden > 0 || m.map_heads > 0;
+        if map_set
+            && (m.map_hidden == 0 || m.map_heads == 0 || !m.map_hidden.is_multiple_of(m.map_heads))
+        {
+            return Err(format!(
+                "model.map_hidden = {} and model.map_heads = {} go together: a positive multiple of a positive head count",
+                m.map_hidden, m.map_heads
+            ));
+        }
         let t = &self.train;
         if t.batch_size == 0 || t.max_steps == 0 || t.eval_batch == 0 {
             return Err(
@@ -305,5 +321,15 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("seeds"), "{e}");
+    }
+
+    #[test]
+    fn map_width_and_heads_come_together() {
+        let ok = parse("[model]\nmap_hidden = 128\nmap_heads = 4\n").unwrap();
+        assert_eq!((ok.model.map_hidden, ok.model.map_heads), (128, 4));
+        for bad in ["map_hidden = 128", "map_heads = 4", "map_hidden = 130\nmap_heads = 4"] {
+            let e = parse(&format!("[model]\n{bad}\n")).unwrap_err().to_string();
+            assert!(e.contains("model.map_hidden"), "{bad}: {e}");
+        }
     }
 }

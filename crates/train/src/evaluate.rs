@@ -3,6 +3,7 @@
 
 use crate::error::Result;
 use crate::exploit::ExploitPolicy;
+use crate::language::WordCache;
 use crate::record::EpisodeRecord;
 use crate::rollout::{rollout, Drive, RolloutOptions};
 use crate::setup::{EpisodeInfo, Setup};
@@ -23,11 +24,13 @@ pub struct EvalOutput {
 }
 
 /// Runs `agent` (in validation mode) over `episodes` in batches of `batch`; `tick(n)` after
-/// every batch of `n` episodes. The `random` policy draws from `seed`.
+/// every batch of `n` episodes; `language` caches the instruction encodings (the agent does
+/// not change during an evaluation, so [`WordCache::frozen`] is always right here). The `random` policy draws from `seed`.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     setup: &Setup,
     agent: &Agent,
+    language: &WordCache,
     device: &Device,
     episodes: &[Episode],
     infos: &[EpisodeInfo],
@@ -49,7 +52,16 @@ pub fn evaluate(
             setup.features.clone(),
             eps.to_vec(),
         )?;
-        let r = rollout(agent, &mut env, inf, &setup.spectra, opts, &mut rng, device)?;
+        let r = rollout(
+            agent,
+            &mut env,
+            inf,
+            &setup.spectra,
+            language,
+            opts,
+            &mut rng,
+            device,
+        )?;
         predictions.extend(env.predictions());
         records.extend(r.records);
         tick(eps.len());

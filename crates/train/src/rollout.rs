@@ -8,6 +8,7 @@
 use crate::decide::decide;
 use crate::error::Result;
 use crate::exploit::ExploitPolicy;
+use crate::language::WordCache;
 use crate::map::{MapTokens, TopoMap};
 use crate::record::EpisodeRecord;
 use crate::setup::EpisodeInfo;
@@ -16,7 +17,6 @@ use crate::views::panorama_batch;
 use burn::prelude::*;
 use burn::tensor::TensorData;
 use me_env::batch::{Action, BatchEnv, Observation};
-use me_model::tokenizer::TokenBatch;
 use me_model::{Agent, StepOutput};
 use rand_chacha::ChaCha8Rng;
 use std::collections::{HashSet, VecDeque};
@@ -96,6 +96,7 @@ pub fn rollout(
     env: &mut BatchEnv,
     infos: &[EpisodeInfo],
     spectra: &NodeSpectra,
+    language: &WordCache,
     opts: RolloutOptions,
     rng: &mut ChaCha8Rng,
     device: &Device,
@@ -103,18 +104,9 @@ pub fn rollout(
     let b = env.len();
     let dim = agent.nodes.stop.val().dims()[0];
     let max_embed = agent.nodes.step.weight.val().dims()[0];
-    let batch = TokenBatch {
-        ids: infos.iter().map(|i| i.tokens.clone()).collect(),
-        len: infos
-            .iter()
-            .map(|i| i.tokens.len())
-            .max()
-            .unwrap_or(1)
-            .max(1),
-    };
-    let (ids, all_mask) = batch.tensors(device);
     let words_len: Vec<usize> = infos.iter().map(|i| i.tokens.len()).collect();
-    let words = agent.encode_language(ids, all_mask);
+    let tokens: Vec<&[u32]> = infos.iter().map(|i| i.tokens.as_slice()).collect();
+    let (words, _) = language.encode(agent, &tokens, device);
     let mut st: Vec<EpState> = (0..b)
         .map(|i| EpState {
             map: TopoMap::new(dim),
@@ -213,7 +205,7 @@ pub fn rollout(
                 &mut st,
                 &words,
                 &words_len,
-                batch.len,
+                words.dims()[1],
                 &fresh_rows,
                 &fresh_emb,
                 dim,

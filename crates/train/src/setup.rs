@@ -127,7 +127,9 @@ impl Setup {
             .with_pano_layers(m.pano_layers)
             .with_cross_layers(m.cross_layers)
             .with_max_steps((config.train.max_steps + 2).max(32))
-            .with_dropout(m.dropout);
+            .with_dropout(m.dropout)
+            .with_map_hidden((m.map_hidden > 0).then_some(m.map_hidden))
+            .with_map_heads((m.map_heads > 0).then_some(m.map_heads));
         phase("scene object spectra");
         let world = &loaded.world;
         let stats = build_stats(world, &loaded.train_scans()?, &config.sos);

@@ -9,6 +9,7 @@
 use crate::checkpoint::{append, checkpoint_names, truncate_log, RunDir, RunState};
 use crate::error::{Result, TrainError};
 use crate::evaluate::{eval_subset, evaluate};
+use crate::language::WordCache;
 use crate::objective::{a2c_objective, dagger_objective, A2cSettings, Objective};
 use crate::optim::{clip_global_norm, learning_rate};
 use crate::rollout::{rollout, Drive, RolloutOptions};
@@ -109,6 +110,7 @@ fn success_rate(eps: &[Episode], final_d: &[f64]) -> f64 {
 fn iteration(
     setup: &Setup,
     agent: &Agent,
+    language: &WordCache,
     eps: &[Episode],
     infos: &[EpisodeInfo],
     it: usize,
@@ -143,7 +145,16 @@ fn iteration(
             exploit: t.exploit,
             max_steps: t.max_steps,
         };
-        rollout(agent, &mut env, infos, &setup.spectra, opts, rng, device)
+        rollout(
+            agent,
+            &mut env,
+            infos,
+            &setup.spectra,
+            language,
+            opts,
+            rng,
+            device,
+        )
     };
     let mut log = json!({ "iter": it + 1 });
     // (moves, episodes) of every rollout of the iteration, for throughput.
@@ -165,6 +176,7 @@ fn iteration(
             &mut env,
             infos,
             &setup.spectra,
+            language,
             opts,
             &mut rng,
             device,
@@ -230,6 +242,7 @@ fn iteration(
 fn validate(
     setup: &Setup,
     agent: &Agent,
+    language: &WordCache,
     splits: &[(String, Vec<Episode>, Vec<EpisodeInfo>)],
     it: usize,
     hooks: &dyn TrainHooks,
@@ -237,6 +250,13 @@ fn validate(
     let c = &setup.config;
     let device = c.model.device.device(false);
     let valid = agent.valid();
+    // A learning encoder is fixed for the length of one validation.
+    let fresh = WordCache::frozen();
+    let language = if c.model.freeze_language {
+        language
+    } else {
+        &fresh
+    };
     let mut out = Vec::new();
     for (split, eps, infos) in splits {
         let done = std::cell::Cell::new(0);
@@ -247,6 +267,7 @@ fn validate(
         let r = evaluate(
             setup,
             &valid,
+            language,
             &device,
             eps,
             infos,
@@ -324,6 +345,10 @@ pub fn train(
             )));
         }
         let (s, o) = run.resume(&mut agent, optim)?;
+        if c.model.freeze_language {
+            // Loaded tensors may come back trainable.
+            agent.lang = agent.lang.no_grad();
+        }
         optim = o;
         state = s;
         truncate_log(&log_path, state.iter)?;
@@ -347,13 +372,18 @@ pub fn train(
         perm: Vec::new(),
     };
     let mut last_eval = Vec::new();
+    let language = if c.model.freeze_language {
+        WordCache::frozen()
+    } else {
+        WordCache::off()
+    };
     for it in state.iter..total {
         let t0 = Instant::now();
         device.seed(derived_seed(c.seed, "burn", it));
         let idx = batches.get(it, t.batch_size);
         let eps: Vec<Episode> = idx.iter().map(|&i| train_eps[i].clone()).collect();
         let infos: Vec<EpisodeInfo> = idx.iter().map(|&i| train_infos[i].clone()).collect();
-        let (objective, mut log) = iteration(setup, &agent, &eps, &infos, it, &device)?;
+        let (objective, mut log) = iteration(setup, &agent, &language, &eps, &infos, it, &device)?;
         let loss = objective.total.clone().into_scalar::<f32>();
         if !loss.is_finite() {
             return Err(TrainError::Invalid(format!(
@@ -382,7 +412,7 @@ pub fn train(
         }
         if done % t.checkpoint_every == 0 || done == total {
             hooks.phase("evaluating");
-            last_eval = validate(setup, &agent, &splits, done, hooks)?;
+            last_eval = validate(setup, &agent, &language, &splits, done, hooks)?;
             if let Some(spl) = last_eval
                 .iter()
                 .find(|v| v["split"] == t.select_split.as_str())

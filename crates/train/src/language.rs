@@ -1,0 +1,128 @@
+//! The instruction encodings of a batch, `[B, L, D]`. A language encoder that does not learn
+//! (frozen MiniLM in training, any agent in evaluation) gives every instruction the same
+//! output every time, so [`WordCache`] keeps each one after its first encoding: MiniLM runs
+//! once per instruction per run instead of once per rollout.
+
+use crate::rollout::host;
+use burn::prelude::*;
+use burn::tensor::{Bool, TensorData};
+use me_model::tokenizer::TokenBatch;
+use me_model::Agent;
+use std::cell::RefCell;
+use std::collections::HashMap;
+
+/// Encoder outputs `[len, D_lang]` by token ids; `None` = encode every batch afresh (a
+/// language encoder that learns).
+pub struct WordCache {
+    cache: Option<RefCell<HashMap<Vec<u32>, Vec<f32>>>>,
+}
+
+impl WordCache {
+    /// No caching: the encoder's weights change between rollouts.
+    pub fn off() -> Self {
+        WordCache { cache: None }
+    }
+
+    /// Caching: the encoder's weights stay fixed while this cache lives.
+    pub fn frozen() -> Self {
+        WordCache {
+            cache: Some(RefCell::new(HashMap::new())),
+        }
+    }
+
+    /// Instructions cached so far.
+    pub fn len(&self) -> usize {
+        self.cache.as_ref().map_or(0, |c| c.borrow().len())
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Words `[B, L, D]` (map width, gradients reach the word projection) and their mask
+    /// `[B, L]`, `L` the longest instruction of the batch.
+    pub fn encode(
+        &self,
+        agent: &Agent,
+        tokens: &[&[u32]],
+        device: &Device,
+    ) -> (Tensor<3>, Tensor<2, Bool>) {
+        let batch = TokenBatch {
+            ids: tokens.iter().map(|t| t.to_vec()).collect(),
+            len: tokens.iter().map(|t| t.len()).max().unwrap_or(1).max(1),
+        };
+        let (ids, mask) = batch.tensors(device);
+        let Some(cache) = &self.cache else {
+            return (agent.encode_language(ids, mask.clone()), mask);
+        };
+        let d = agent.lang.word.weight.val().dims()[1];
+        let mut cache = cache.borrow_mut();
+        let mut padded = vec![0f32; batch.ids.len() * batch.len * d];
+        for (row, tokens) in batch.ids.iter().enumerate() {
+            // One instruction at a time, unpadded: the cached value does not depend on which
+            // batch met it first (resumed runs see the same numbers).
+            let enc = cache.entry(tokens.clone()).or_insert_with(|| {
+                let one = TokenBatch {
+                    ids: vec![tokens.clone()],
+                    len: tokens.len().max(1),
+                };
+                let (i, m) = one.tensors(device);
+                host(agent.lang.forward(i, m))
+            });
+            let start = row * batch.len * d;
+            padded[start..start + enc.len()].copy_from_slice(enc);
+        }
+        let words = Tensor::<3>::from_data(
+            TensorData::new(padded, [batch.ids.len(), batch.len, d]),
+            device,
+        );
+        (agent.project_words(words), mask)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use me_model::agent::AgentConfig;
+
+    fn max_diff(a: Tensor<3>, b: Tensor<3>) -> f32 {
+        (a - b).abs().max().into_scalar()
+    }
+
+    #[test]
+    fn cached_words_equal_the_batched_encoding_and_each_instruction_is_encoded_once() {
+        #[allow(deprecated)]
+        let dev = Device::ndarray();
+        // A map narrower than the language: the projection runs on cached words too.
+        let agent = AgentConfig::small(30)
+            .with_dropout(0.0)
+            .with_map_hidden(Some(32))
+            .with_map_heads(Some(4))
+            .init(&dev);
+        let (a, b, c): (&[u32], &[u32], &[u32]) = (&[1, 5, 7, 2], &[1, 9, 2], &[1, 4, 4, 4, 6, 2]);
+        let off = WordCache::off();
+        let cache = WordCache::frozen();
+        let (w0, m0) = off.encode(&agent, &[a, b], &dev);
+        let (w1, m1) = cache.encode(&agent, &[a, b], &dev);
+        assert_eq!(w1.dims(), [2, 4, 32]);
+        assert_eq!(m0.into_data(), m1.into_data());
+        // Real words agree; padded rows are zero in the cache (masked downstream either way).
+        let mask = |w: Tensor<3>| w.slice([0..1, 0..4, 0..32]);
+        assert!(max_diff(mask(w0.clone()), mask(w1.clone())) < 1e-4);
+        assert!(
+            max_diff(
+                w0.slice([1..2, 0..3, 0..32]),
+                w1.clone().slice([1..2, 0..3, 0..32])
+            ) < 1e-4
+        );
+        assert_eq!(cache.len(), 2);
+        // Met again in another batch (other padding): the same numbers, no new entry for `b`.
+        let (w2, _) = cache.encode(&agent, &[c, b], &dev);
+        assert_eq!(cache.len(), 3);
+        assert_eq!(
+            w2.slice([1..2, 0..3, 0..32]).into_data(),
+            w1.slice([1..2, 0..3, 0..32]).into_data()
+        );
+        assert_eq!(off.len(), 0);
+    }
+}
