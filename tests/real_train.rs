@@ -65,3 +65,66 @@ fn r2r_config_trains_and_every_policy_walks_valid_edges() {
         }
     }
 }
+
+#[test]
+fn reverie_config_trains_object_grounding_and_names_objects() {
+    let Some(data) = real_data() else { return };
+    if !data.join("minilm-l6/model.safetensors").exists() {
+        eprintln!("skipped: no minilm-l6 in {}", data.display());
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/reverie.toml");
+    // Fewer validation episodes: this checks the wiring, not the numbers.
+    let text = std::fs::read_to_string(base).unwrap();
+    let text = text.replace("eval_episodes = 200", "eval_episodes = 8");
+    assert!(text.contains("eval_episodes = 8"));
+    let cfg = dir.path().join("reverie.toml");
+    std::fs::write(&cfg, text).unwrap();
+    let run = dir.path().join("run");
+    let train = [
+        "train",
+        "--config",
+        s(&cfg),
+        "--data-dir",
+        s(&data),
+        "--out",
+        s(&run),
+    ];
+    ok(&[&train[..], &["--iters", "2", "--stop-after", "2"]].concat());
+    let log = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
+    for v in log.lines().map(json).filter(|v| v["phase"] == "dagger") {
+        // Teacher rollouts stop at the goal, which shows the target: L_OG is always there.
+        let og = v["loss"]["teacher_og"].as_f64().unwrap();
+        assert!(og.is_finite() && og > 0.0, "{v}");
+    }
+    let out = dir.path().join("eval");
+    let ck = run.join("iter-000002.bpk");
+    let eval = [
+        "eval",
+        "--config",
+        s(&cfg),
+        "--data-dir",
+        s(&data),
+        "--checkpoint",
+        s(&ck),
+        "--split",
+        "val_seen",
+        "--limit",
+        "16",
+        "--json",
+        "--out",
+        s(&out),
+    ];
+    let m = json(&ok(&eval));
+    assert!(m[0]["metrics"]["rgs"].as_f64().is_some(), "{m}");
+    let preds = std::fs::read_to_string(out.join("val_seen.spectral.predictions.json")).unwrap();
+    let preds = json(&preds);
+    let named = preds
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|p| p["predObjId"].is_string());
+    // Every episode ends with a decision at its final node; most nodes show objects.
+    assert!(named.count() >= 8, "{preds}");
+}

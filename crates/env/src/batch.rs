@@ -51,6 +51,8 @@ struct AgentState {
     elevation: f64,
     trajectory: Vec<(String, f64, f64)>,
     done: bool,
+    /// The object the agent names as the target (REVERIE's `pred_objid`).
+    object: Option<String>,
 }
 
 pub struct BatchEnv {
@@ -77,6 +79,7 @@ impl BatchEnv {
                     elevation: 0.0,
                     trajectory: vec![(e.start().to_string(), e.heading, 0.0)],
                     done: false,
+                    object: None,
                 })
             })
             .collect::<Result<_>>()?;
@@ -184,6 +187,13 @@ impl BatchEnv {
         Ok(())
     }
 
+    /// Names the object episode `i` predicts as its target (scored by RGS / RGSPL).
+    pub fn set_object(&mut self, i: usize, object: Option<String>) {
+        if let Some(s) = self.states.get_mut(i) {
+            s.object = object;
+        }
+    }
+
     /// Leaderboard-format predictions of the trajectories so far.
     pub fn predictions(&self) -> Vec<Prediction> {
         self.states
@@ -192,7 +202,7 @@ impl BatchEnv {
             .map(|(s, e)| Prediction {
                 instr_id: e.instr_id.clone(),
                 trajectory: s.trajectory.clone(),
-                pred_obj_id: None,
+                pred_obj_id: s.object.clone().map(serde_json::Value::String),
                 obj_heading: None,
                 obj_elevation: None,
             })

@@ -95,6 +95,10 @@ pub struct TrainConfig {
     pub ml_weight: f64,
     /// DAgger: weight of the sampled student rollout (DUET: 1).
     pub student_weight: f64,
+    /// DAgger: iterations of teacher forcing alone before the student rollout joins (0 = from
+    /// the first). A model from scratch learns fastest from the teacher; the student's own
+    /// off-path states are what calibrate the mode selector.
+    pub student_from: usize,
     pub loss: LossWeights,
     /// A2C finetuning after `iters` DAgger iterations.
     pub a2c_iters: usize,
@@ -178,6 +182,7 @@ impl Default for TrainConfig {
             max_steps: 15,
             ml_weight: 0.2,
             student_weight: 1.0,
+            student_from: 0,
             loss: LossWeights::default(),
             a2c_iters: 0,
             gamma: 0.9,
@@ -327,7 +332,11 @@ mod tests {
     fn map_width_and_heads_come_together() {
         let ok = parse("[model]\nmap_hidden = 128\nmap_heads = 4\n").unwrap();
         assert_eq!((ok.model.map_hidden, ok.model.map_heads), (128, 4));
-        for bad in ["map_hidden = 128", "map_heads = 4", "map_hidden = 130\nmap_heads = 4"] {
+        for bad in [
+            "map_hidden = 128",
+            "map_heads = 4",
+            "map_hidden = 130\nmap_heads = 4",
+        ] {
             let e = parse(&format!("[model]\n{bad}\n")).unwrap_err().to_string();
             assert!(e.contains("model.map_hidden"), "{bad}: {e}");
         }

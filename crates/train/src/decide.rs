@@ -6,6 +6,7 @@ use crate::batch::step_input;
 use crate::error::{Result, TrainError};
 use crate::expert::teacher_token;
 use crate::exploit::{local_goal, ExploitPolicy, GoalContext};
+use crate::grounding::{node_objects, object_tokens, NodeObjects};
 use crate::map::MapTokens;
 use crate::record::{Mode, StepRecord};
 use crate::rollout::{host, word_mask, DecisionStep, Drive, EpState, RolloutOptions};
@@ -60,6 +61,14 @@ pub(crate) fn decide(
     let w = words.clone().select(0, idx(&rows));
     let lens: Vec<usize> = rows.iter().map(|&i| words_len[i]).collect();
     let mut input = step_input(&tokens, dim, w, word_mask(&lens, l, device), device);
+    let objects: Vec<NodeObjects> = if opts.ground {
+        deciders.iter().map(|&k| node_objects(&obs[k])).collect()
+    } else {
+        Vec::new()
+    };
+    if opts.ground {
+        input.objects = Some(object_tokens(&objects, device));
+    }
 
     // The panorama encoder learns through this step's fresh views: the current node's
     // embedding is their mean and each candidate's running mean holds its view with weight
@@ -97,6 +106,11 @@ pub(crate) fn decide(
 
     let p_explore = host(out.p_explore());
     let progress = host(out.progress.clone());
+    let object_logits = out
+        .object_logits
+        .as_ref()
+        .map(|o| (o.dims()[1], host(o.clone())));
+    let mut object_target = vec![None; rows.len()];
     let mut expert = Vec::with_capacity(rows.len());
     let mut taken = Vec::with_capacity(rows.len());
     let mut on_path = Vec::with_capacity(rows.len());
@@ -111,6 +125,15 @@ pub(crate) fn decide(
         expert.push(e);
         on_path.push(info.path.contains(&here));
         goal_distance.push(info.goal_distance(g, here));
+        if let (Some((width, ol)), Some(objs)) = (&object_logits, objects.get(r)) {
+            if !objs.is_empty() {
+                let best = argmax(&ol[r * width..r * width + objs.len()]);
+                s.object = Some((here, objs.ids[best].clone()));
+            }
+            if info.goals.contains(&here) {
+                object_target[r] = info.target_object.as_deref().and_then(|t| objs.index_of(t));
+            }
+        }
         match s.progress.iter_mut().find(|(v, _)| *v == here) {
             Some(p) => p.1 = progress[r],
             None => s.progress.push((here, progress[r])),
@@ -124,6 +147,13 @@ pub(crate) fn decide(
             target: None,
             goal_score: None,
         };
+        if s.forced {
+            s.stop = true;
+            s.record.stopped = false;
+            taken.push(None);
+            s.record.steps.push(step);
+            continue;
+        }
         let gated = !matches!(opts.drive, Drive::Teacher { .. })
             && opts.exploit != ExploitPolicy::None
             && !s.after_exploit
@@ -205,6 +235,7 @@ pub(crate) fn decide(
         on_path,
         goal_distance,
         words: lens,
+        object_target,
     })
 }
 

@@ -43,6 +43,7 @@ pub fn evaluate(
         drive: Drive::Argmax,
         exploit: policy,
         max_steps: setup.config.train.max_steps,
+        ground: setup.grounds(),
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut predictions, mut records) = (Vec::new(), Vec::new());

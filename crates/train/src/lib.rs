@@ -22,6 +22,7 @@ pub mod error;
 pub mod evaluate;
 pub mod expert;
 pub mod exploit;
+pub mod grounding;
 pub mod language;
 pub mod losses;
 pub mod map;

@@ -87,24 +87,41 @@ fn shared_terms(acc: &mut Acc, d: &DecisionStep, d0: &[f64], batch: usize, devic
     }
 }
 
-/// `L_IL` of the rows the expert labelled.
-fn imitation_term(d: &DecisionStep, batch: usize, device: &Device) -> Option<Tensor<1>> {
-    let rows: Vec<usize> = (0..d.rows.len())
-        .filter(|&r| d.expert[r].is_some())
-        .collect();
+/// Cross-entropy of the labelled rows of `logits` `[R, K]`, scaled by `rows / batch`: `L_IL`
+/// with the expert's tokens, `L_OG` with the target object's index.
+fn labelled_ce(
+    logits: &Tensor<2>,
+    labels: &[Option<usize>],
+    batch: usize,
+    device: &Device,
+) -> Option<Tensor<1>> {
+    let rows: Vec<usize> = (0..labels.len()).filter(|&r| labels[r].is_some()).collect();
     if rows.is_empty() {
         return None;
     }
     let targets = ints(
-        rows.iter().map(|&r| d.expert[r].unwrap() as i64).collect(),
+        rows.iter().map(|&r| labels[r].unwrap() as i64).collect(),
         device,
     );
-    let logits = d
-        .out
-        .logits
+    let picked = logits
         .clone()
         .select(0, ints(rows.iter().map(|&r| r as i64).collect(), device));
-    Some(imitation_loss(logits, targets).mul_scalar(rows.len() as f32 / batch as f32))
+    Some(imitation_loss(picked, targets).mul_scalar(rows.len() as f32 / batch as f32))
+}
+
+/// `L_IL` of the rows the expert labelled.
+fn imitation_term(d: &DecisionStep, batch: usize, device: &Device) -> Option<Tensor<1>> {
+    labelled_ce(&d.out.logits, &d.expert, batch, device)
+}
+
+/// `L_OG` of the rows standing at a goal that shows the target object (REVERIE).
+fn grounding_term(d: &DecisionStep, batch: usize, device: &Device) -> Option<Tensor<1>> {
+    labelled_ce(
+        d.out.object_logits.as_ref()?,
+        &d.object_target,
+        batch,
+        device,
+    )
 }
 
 /// DAgger's objective (DESIGN.md 5) of one rollout. `d0`: each episode's start distance.
@@ -122,6 +139,9 @@ pub fn dagger_objective(
         shared_terms(&mut acc, d, d0, batch, device);
         if let Some(t) = imitation_term(d, batch, device) {
             acc.add("il", t);
+        }
+        if let Some(t) = grounding_term(d, batch, device) {
+            acc.add("og", t);
         }
     }
     acc.finish(&[

@@ -37,6 +37,9 @@ pub struct EpisodeRecord {
     pub map: Vec<(String, bool)>,
     /// The stop was the agent's (false: the budget ran out).
     pub stopped: bool,
+    /// The object named as the target at the final node (REVERIE), by its id.
+    #[serde(default)]
+    pub object: Option<String>,
 }
 
 impl EpisodeRecord {

@@ -39,6 +39,9 @@ pub struct RolloutOptions {
     pub exploit: ExploitPolicy,
     /// Step budget `T`.
     pub max_steps: usize,
+    /// Name the target object at each decision (REVERIE): object tokens feed the grounding
+    /// head, the last decision at the final node gives the prediction.
+    pub ground: bool,
 }
 
 /// The model's outputs at one decision step and who took them, for the losses.
@@ -57,6 +60,9 @@ pub struct DecisionStep {
     pub goal_distance: Vec<f64>,
     /// Real words of each row's instruction.
     pub words: Vec<usize>,
+    /// Index of the target object among the row's object tokens, at a goal that shows it
+    /// (the `L_OG` label).
+    pub object_target: Vec<Option<usize>>,
 }
 
 /// A finished rollout: per-episode records, the decisions (with tensors, for the losses) and
@@ -78,6 +84,10 @@ pub(crate) struct EpState {
     pub(crate) chosen: HashSet<usize>,
     pub(crate) progress: Vec<(usize, f32)>,
     pub(crate) stop: bool,
+    /// Out of budget: one last decision, which can only stop (grounding only).
+    pub(crate) forced: bool,
+    /// The object named at the latest grounded decision, and where.
+    pub(crate) object: Option<(usize, String)>,
     pub(crate) record: EpisodeRecord,
 }
 
@@ -118,6 +128,8 @@ pub fn rollout(
             chosen: HashSet::new(),
             progress: Vec::new(),
             stop: false,
+            forced: false,
+            object: None,
             record: EpisodeRecord {
                 instr_id: env.episodes()[i].instr_id.clone(),
                 scan: env.episodes()[i].scan.clone(),
@@ -125,6 +137,7 @@ pub fn rollout(
                 counted_moves: 0,
                 map: Vec::new(),
                 stopped: false,
+                object: None,
             },
         })
         .collect();
@@ -136,10 +149,17 @@ pub fn rollout(
             break;
         }
         // Budget: an episode that has used T (or the cap) stops at this step.
+        // With grounding, the last node gets one forced-stop decision so the agent names an
+        // object where it ends (as DUET's last step does).
         for &i in &live {
             let s = &mut st[i];
-            if s.moves >= opts.max_steps || s.all_moves >= cap {
-                s.stop = true;
+            if !s.stop && !s.forced && (s.moves >= opts.max_steps || s.all_moves >= cap) {
+                s.plan.clear();
+                if opts.ground {
+                    s.forced = true;
+                } else {
+                    s.stop = true;
+                }
             }
         }
         // Observe only who needs it: a node not yet in the map (its panorama enters it) or a
@@ -236,7 +256,16 @@ pub fn rollout(
     let final_distance = (0..b)
         .map(|i| infos[i].goal_distance(env.graph(i), env.node(i)))
         .collect();
-    let records = st
+    // An object is named where the episode ended, or not at all.
+    for (i, s) in st.iter_mut().enumerate() {
+        s.record.object = s
+            .object
+            .take()
+            .filter(|(n, _)| *n == env.node(i))
+            .map(|x| x.1);
+        env.set_object(i, s.record.object.clone());
+    }
+    let records: Vec<EpisodeRecord> = st
         .into_iter()
         .enumerate()
         .map(|(i, mut s)| {

@@ -48,6 +48,14 @@ pub struct EpisodeInfo {
     pub target_object: Option<String>,
 }
 
+impl Setup {
+    /// Whether the agent names a target object (REVERIE: RGS / RGSPL score an object id; SOON's
+    /// boxes would need a heading and elevation instead, not predicted yet).
+    pub fn grounds(&self) -> bool {
+        self.config.data.dataset == "reverie"
+    }
+}
+
 impl EpisodeInfo {
     /// Geodesic distance from `node` to the nearest goal (infinite without goals).
     pub fn goal_distance(&self, g: &me_env::NavGraph, node: usize) -> f64 {

@@ -144,6 +144,7 @@ fn iteration(
             drive: Drive::Sample,
             exploit: t.exploit,
             max_steps: t.max_steps,
+            ground: setup.grounds(),
         };
         rollout(
             agent,
@@ -170,6 +171,7 @@ fn iteration(
             drive: Drive::Teacher { detour: t.detour },
             exploit: t.exploit,
             max_steps: t.max_steps,
+            ground: setup.grounds(),
         };
         let teacher = rollout(
             agent,
@@ -185,7 +187,7 @@ fn iteration(
         log["train_sr"] = success_rate(eps, &teacher.final_distance).into();
         let ot = dagger_objective(&teacher, &t.loss, &d0, b, device);
         // A zero-weight student is not rolled out at all (teacher forcing only).
-        let os = if t.student_weight > 0.0 {
+        let os = if t.student_weight > 0.0 && it >= t.student_from {
             let s = student(&mut rng)?;
             count(&s);
             log["train_sr"] = success_rate(eps, &s.final_distance).into();

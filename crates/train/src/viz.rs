@@ -139,6 +139,7 @@ mod tests {
             counted_moves: 2,
             map: vec![(id(0), true), (id(1), true), (id(5), false)],
             stopped: true,
+            object: None,
         };
         let svg = episode_svg(
             &g,
