@@ -127,4 +127,28 @@ fn reverie_config_trains_object_grounding_and_names_objects() {
         .filter(|p| p["predObjId"].is_string());
     // Every episode ends with a decision at its final node; most nodes show objects.
     assert!(named.count() >= 8, "{preds}");
+    // The frozen MiniLM need not travel with the weights: the export without it is small and
+    // evaluates to the same numbers, MiniLM coming from the data directory.
+    let small = dir.path().join("small.safetensors");
+    ok(&[
+        "export",
+        "--checkpoint",
+        s(&ck),
+        "--out",
+        s(&small),
+        "--without-language",
+    ]);
+    let mb = std::fs::metadata(&small).unwrap().len() as f64 / 1e6;
+    let full = dir.path().join("full.safetensors");
+    ok(&["export", "--checkpoint", s(&ck), "--out", s(&full)]);
+    let full_mb = std::fs::metadata(&full).unwrap().len() as f64 / 1e6;
+    assert!(
+        mb < full_mb - 80.0,
+        "{mb:.1} MB vs {full_mb:.1} MB with MiniLM"
+    );
+    let mut again = eval.to_vec();
+    again[6] = s(&small);
+    let out2 = dir.path().join("eval2");
+    again[13] = s(&out2);
+    assert_eq!(json(&ok(&again))[0]["metrics"], m[0]["metrics"]);
 }

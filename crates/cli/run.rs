@@ -9,7 +9,7 @@ use me_train::evaluate::evaluate;
 use me_train::exploit::ExploitPolicy;
 use me_train::language::WordCache;
 use me_train::setup::Setup;
-use me_train::trainer::{load_any, train, TrainHooks};
+use me_train::trainer::{load_agent, train, TrainHooks};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -84,6 +84,11 @@ pub struct ExportArgs {
     /// Output `.safetensors` (PyTorch conventions, config JSON in the metadata).
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
+    /// Leave the language encoder's tensors (`lang.*`) out: for runs that kept a pretrained
+    /// encoder frozen (MiniLM), whose published weights `eval` loads from the config's
+    /// `model.pretrained` folder. A MiniLM agent shrinks from ~95 MB to a few MB.
+    #[arg(long)]
+    pub without_language: bool,
 }
 
 /// The data directory of a `data.world = "dir"` config: the flag, else METAEXPLORE_DATA, else
@@ -219,8 +224,7 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     }
     let setup = open_setup(c)?;
     let device = setup.config.model.device.device(false);
-    let mut agent = setup.agent.init(&device);
-    load_any(&mut agent, &a.checkpoint)
+    let agent = load_agent(&setup, &device, &a.checkpoint)
         .with_context(|| format!("loading {}", a.checkpoint.display()))?;
     let out = a
         .out
@@ -349,17 +353,29 @@ pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {
         root: dir.to_path_buf(),
     };
     let config = run.agent_config()?;
+    if a.without_language {
+        // Only a frozen encoder equals the published weights eval will load in its place.
+        let cfg = run.path("config.toml");
+        let frozen = RunConfig::load(&cfg)
+            .is_ok_and(|c| c.model.freeze_language && c.model.size == "minilm");
+        if !frozen {
+            return Err(anyhow!(
+                "--without-language: {} does not keep a pretrained language encoder frozen (model.size = \"minilm\", model.freeze_language = true); its trained encoder would be lost",
+                cfg.display()
+            ));
+        }
+    }
     #[allow(deprecated)]
     let device = burn::prelude::Device::ndarray();
     let mut agent = config.init(&device);
     me_model::io::load_checkpoint(&mut agent, &a.checkpoint)?;
     let tmp = a.out.with_extension("partial.safetensors");
-    me_model::io::save_safetensors(&agent, &config, &tmp)?;
+    me_model::io::save_safetensors_with(&agent, &config, &tmp, !a.without_language)?;
     std::fs::rename(&tmp, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
-    eprintln!(
-        "exported {} parameters to {}",
-        me_model::io::parameter_count(&agent),
-        a.out.display()
-    );
+    let mut written = me_model::io::parameter_count(&agent);
+    if a.without_language {
+        written -= burn::module::Module::num_params(&agent.lang);
+    }
+    eprintln!("exported {written} parameters to {}", a.out.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -8,7 +8,7 @@ use crate::error::{ModelError, Result};
 use burn::module::Module;
 use burn::prelude::*;
 use burn::store::{
-    ApplyResult, BurnToPyTorchAdapter, BurnpackStore, ModuleSnapshot, ModuleStore,
+    ApplyResult, BurnToPyTorchAdapter, BurnpackStore, ModuleSnapshot, ModuleStore, PathFilter,
     PyTorchToBurnAdapter, SafetensorsStore,
 };
 use std::path::Path;
@@ -63,8 +63,34 @@ where
     check_apply(path, &r, ignorable)
 }
 
+/// Metadata key of an export without the language encoder's tensors (`"true"`): a frozen
+/// pretrained encoder (MiniLM) is the published file itself, so the export need not repeat it.
+pub const WITHOUT_LANGUAGE: &str = "without_language";
+
 /// Writes the agent's weights and config; atomic (temporary file, then rename).
 pub fn save_safetensors(agent: &Agent, config: &AgentConfig, path: &Path) -> Result<()> {
+    save_safetensors_with(agent, config, path, true)
+}
+
+/// Whether an export holds the language encoder (see [`WITHOUT_LANGUAGE`]).
+pub fn has_language(path: &Path) -> Result<bool> {
+    Ok(read_metadata(path)?
+        .get(WITHOUT_LANGUAGE)
+        .map(String::as_str)
+        != Some("true"))
+}
+
+fn is_language(path: &str) -> bool {
+    path.starts_with("lang.")
+}
+
+/// [`save_safetensors`], leaving out the `lang.*` tensors unless `language`.
+pub fn save_safetensors_with(
+    agent: &Agent,
+    config: &AgentConfig,
+    path: &Path,
+    language: bool,
+) -> Result<()> {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -83,6 +109,11 @@ pub fn save_safetensors(agent: &Agent, config: &AgentConfig, path: &Path) -> Res
         .with_to_adapter(BurnToPyTorchAdapter)
         .metadata("format", FORMAT)
         .metadata("config", config_json);
+    if !language {
+        store = store
+            .metadata(WITHOUT_LANGUAGE, "true")
+            .filter(PathFilter::new().with_predicate(|p, _| !is_language(p)));
+    }
     let saved = agent
         .save_into(&mut store)
         .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())));
@@ -137,16 +168,30 @@ pub fn read_config(path: &Path) -> Result<AgentConfig> {
         .map_err(|e| ModelError::Invalid(format!("{}: metadata `config`: {e}", path.display())))
 }
 
-/// Loads weights into an existing agent; every tensor must be present and fit.
+/// Loads weights into an existing agent; every tensor must be present and fit. An export
+/// without the language encoder leaves `agent.lang` as it is (load the pretrained one first).
 pub fn load_weights(agent: &mut Agent, path: &Path) -> Result<()> {
-    if path.exists() {
-        read_metadata(path)?;
-    }
+    let language = !path.exists() || has_language(path)?;
     let mut store = SafetensorsStore::from_file(path)
         .with_from_adapter(PyTorchToBurnAdapter)
         .allow_partial(true)
         .validate(true);
-    load_store(agent, path, &mut store, |_| false)
+    if !language {
+        store = store.filter(PathFilter::new().with_predicate(|p, _| !is_language(p)));
+    }
+    if !path.exists() {
+        return Err(ModelError::Invalid(format!(
+            "{} does not exist",
+            path.display()
+        )));
+    }
+    let mut r = agent
+        .load_from(&mut store)
+        .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())))?;
+    if !language {
+        r.missing.retain(|(name, _)| !is_language(name));
+    }
+    check_apply(path, &r, |_| false)
 }
 
 /// Builds the agent its file describes and loads its weights.

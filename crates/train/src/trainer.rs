@@ -61,6 +61,26 @@ pub fn initial_agent(setup: &Setup, device: &Device) -> Result<Agent> {
     Ok(agent)
 }
 
+/// The agent of `setup` with the weights of `path` (a run's `.bpk` or an export). An export
+/// without its language encoder gets the pretrained one the config names.
+pub fn load_agent(setup: &Setup, device: &Device, path: &std::path::Path) -> Result<Agent> {
+    let mut agent = setup.agent.init(device);
+    let export = path.extension().is_some_and(|e| e == "safetensors");
+    if export && path.exists() && !me_model::io::has_language(path)? {
+        let dir = setup.pretrained.as_ref().ok_or_else(|| {
+            TrainError::Invalid(format!(
+                "{}: exported without its language encoder, and the config names no pretrained one (model.size = \"minilm\")",
+                path.display()
+            ))
+        })?;
+        agent
+            .lang
+            .load_hf_safetensors(&dir.join("model.safetensors"))?;
+    }
+    load_any(&mut agent, path)?;
+    Ok(agent)
+}
+
 /// Loads weights from a run checkpoint (`.bpk`) or an exported `.safetensors`.
 pub fn load_any(agent: &mut Agent, path: &std::path::Path) -> Result<()> {
     if path.extension().is_some_and(|e| e == "safetensors") {
