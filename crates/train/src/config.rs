@@ -100,6 +100,10 @@ pub struct TrainConfig {
     /// off-path states are what calibrate the mode selector.
     pub student_from: usize,
     pub loss: LossWeights,
+    /// DAgger: the student rollout's own term weights (default: `loss`). E.g. `il = 0` lets the
+    /// student's off-path states teach the mode selector and progress monitor without
+    /// retraining the explorer on the expert's labels.
+    pub student_loss: Option<LossWeights>,
     /// A2C finetuning after `iters` DAgger iterations.
     pub a2c_iters: usize,
     pub gamma: f64,
@@ -184,6 +188,7 @@ impl Default for TrainConfig {
             student_weight: 1.0,
             student_from: 0,
             loss: LossWeights::default(),
+            student_loss: None,
             a2c_iters: 0,
             gamma: 0.9,
             entropy: 0.01,
@@ -306,6 +311,14 @@ mod tests {
         assert_eq!(c.sos.eta, 16);
         assert_eq!(c.train.batch_size, TrainConfig::default().batch_size);
         assert_eq!(parse("").unwrap(), RunConfig::default());
+        let c = parse("[train]\nstudent_from = 7\n[train.student_loss]\nil = 0.0\n").unwrap();
+        assert_eq!(c.train.student_from, 7);
+        let sl = c.train.student_loss.unwrap();
+        assert_eq!((sl.il, sl.mode), (0.0, LossWeights::default().mode));
+        let e = parse("[train.student_loss]\nill = 0.0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("ill"), "{e}");
     }
 
     #[test]

@@ -158,7 +158,12 @@ pub(crate) fn decide(
             && opts.exploit != ExploitPolicy::None
             && !s.after_exploit
             && p_explore[r] < 0.5;
+        let row = &probs[r * tn..r * tn + tok.nodes.len()];
         let goal = if gated {
+            let explore: Vec<(usize, f32)> = (1..tok.nodes.len())
+                .filter(|&j| tok.allowed[j])
+                .filter_map(|j| Some((tok.nodes[j]?, row[j])))
+                .collect();
             let ctx = GoalContext {
                 graph: g,
                 map: &s.map,
@@ -169,12 +174,12 @@ pub(crate) fn decide(
                 references: &info.references,
                 chosen: &s.chosen,
                 goals: &info.goals,
+                explore: &explore,
             };
             local_goal(opts.exploit, &ctx, rng)
         } else {
             None
         };
-        let row = &probs[r * tn..r * tn + tok.nodes.len()];
         let target = match goal {
             Some(lg) => {
                 s.chosen.insert(lg.node);

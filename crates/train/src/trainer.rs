@@ -151,17 +151,15 @@ fn iteration(
                 .map_or(0.0, |g| i.goal_distance(g, i.start))
         })
         .collect();
-    let new_env = || {
-        BatchEnv::new(
+    // One rollout of the batch, driven by the teacher or the sampled student.
+    let roll = |drive: Drive, rng: &mut ChaCha8Rng| -> Result<crate::rollout::Rollout> {
+        let mut env = BatchEnv::new(
             setup.loaded.world.clone(),
             setup.features.clone(),
             eps.to_vec(),
-        )
-    };
-    let student = |rng: &mut ChaCha8Rng| -> Result<_> {
-        let mut env = new_env()?;
+        )?;
         let opts = RolloutOptions {
-            drive: Drive::Sample,
+            drive,
             exploit: t.exploit,
             max_steps: t.max_steps,
             ground: setup.grounds(),
@@ -186,32 +184,22 @@ fn iteration(
     };
     let objective = if it < t.iters {
         log["phase"] = "dagger".into();
-        let mut env = new_env()?;
-        let opts = RolloutOptions {
-            drive: Drive::Teacher { detour: t.detour },
-            exploit: t.exploit,
-            max_steps: t.max_steps,
-            ground: setup.grounds(),
-        };
-        let teacher = rollout(
-            agent,
-            &mut env,
-            infos,
-            &setup.spectra,
-            language,
-            opts,
-            &mut rng,
-            device,
-        )?;
+        let teacher = roll(Drive::Teacher { detour: t.detour }, &mut rng)?;
         count(&teacher);
         log["train_sr"] = success_rate(eps, &teacher.final_distance).into();
         let ot = dagger_objective(&teacher, &t.loss, &d0, b, device);
         // A zero-weight student is not rolled out at all (teacher forcing only).
         let os = if t.student_weight > 0.0 && it >= t.student_from {
-            let s = student(&mut rng)?;
+            let s = roll(Drive::Sample, &mut rng)?;
             count(&s);
             log["train_sr"] = success_rate(eps, &s.final_distance).into();
-            dagger_objective(&s, &t.loss, &d0, b, device)
+            dagger_objective(
+                &s,
+                t.student_loss.as_ref().unwrap_or(&t.loss),
+                &d0,
+                b,
+                device,
+            )
         } else {
             None
         };
@@ -240,7 +228,7 @@ fn iteration(
         }
     } else {
         log["phase"] = "a2c".into();
-        let s = student(&mut rng)?;
+        let s = roll(Drive::Sample, &mut rng)?;
         count(&s);
         log["train_sr"] = success_rate(eps, &s.final_distance).into();
         let rules: Vec<_> = eps.iter().map(|e| e.rule).collect();

@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Regenerates every number of docs/RESULTS.md from the committed checkpoints (no training):
+#   scripts/results.sh DATA_DIR [OUT_DIR]
+# DATA_DIR holds connectivity/, r2r/, reverie/, minilm-l6/ (scripts/fetch_data.sh DATA_DIR).
+# Each `eval` writes OUT_DIR/<task>/eval.md (the tables) and per-policy metrics, predictions
+# and episodes. About an hour on 2 cores.
+set -euo pipefail
+DATA=${1:?usage: scripts/results.sh DATA_DIR [OUT_DIR]}
+OUT=${2:-results}
+cd "$(dirname "$0")/.."
+cargo build --release --quiet
+BIN=target/release/meta-explore
+mkdir -p "$OUT"
+
+# Table 3 layout: every exploitation policy on both validation splits.
+"$BIN" eval --config configs/r2r_dagger.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/r2r/agent.safetensors \
+    --split val_seen,val_unseen --exploit all --out "$OUT/r2r"
+"$BIN" eval --config configs/reverie.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/reverie/agent.safetensors \
+    --split val_seen,val_unseen --exploit all --out "$OUT/reverie"
+
+# Learning-free baselines of the same splits.
+for dataset in r2r reverie; do
+    for split in val_seen val_unseen; do
+        for agent in random shortest; do
+            echo "== baseline $agent $dataset $split"
+            "$BIN" baseline --agent "$agent" --dataset "$dataset" --split "$split" \
+                --data-dir "$DATA" --out "$OUT/baseline.$agent.$dataset.$split.json"
+        done
+    done
+done
+
+# Supplementary Fig. 7: S_nav against nDS on R2R train.
+"$BIN" analyze nav-score --data-dir "$DATA" --split train --out "$OUT/nav-score"
