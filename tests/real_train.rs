@@ -152,3 +152,47 @@ fn reverie_config_trains_object_grounding_and_names_objects() {
     again[13] = s(&out2);
     assert_eq!(json(&ok(&again))[0]["metrics"], m[0]["metrics"]);
 }
+
+/// The committed R2R checkpoint (docs/RESULTS.md) still evaluates to the numbers it was
+/// published with: these are its first 48 evenly spread val_unseen episodes, measured with
+/// `eval --limit 48` at the revision RESULTS.md names. A change that moves them must
+/// regenerate RESULTS.md (scripts/results.sh).
+#[test]
+fn the_published_r2r_checkpoint_reproduces_its_numbers() {
+    let Some(data) = real_data() else { return };
+    if !data.join("minilm-l6/model.safetensors").exists() {
+        eprintln!("skipped: no minilm-l6 in {}", data.display());
+        return;
+    }
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let m = json(&ok(&[
+        "eval",
+        "--config",
+        s(&root.join("configs/r2r_dagger.toml")),
+        "--data-dir",
+        s(&data),
+        "--checkpoint",
+        s(&root.join("checkpoints/published/r2r/agent.safetensors")),
+        "--split",
+        "val_unseen",
+        "--limit",
+        "48",
+        "--exploit",
+        "spectral",
+        "--json",
+        "--out",
+        s(dir.path()),
+    ]));
+    let got = &m[0]["metrics"];
+    for (k, want) in [
+        ("sr", 18.75),
+        ("spl", 14.691603725935915),
+        ("tl", 16.18079437872657),
+        ("ne", 8.489139894350204),
+        ("osr", 39.58333333333333),
+    ] {
+        let v = got[k].as_f64().unwrap();
+        assert!((v - want).abs() < 1e-6, "{k}: {v} vs published {want}");
+    }
+}
