@@ -5,13 +5,21 @@
 mod common;
 use common::*;
 
-#[test]
-fn r2r_config_trains_and_every_policy_walks_valid_edges() {
-    let Some(data) = real_data() else { return };
+/// The data directory when it holds the MiniLM encoder these configs load (else: skip).
+fn data_with_minilm() -> Option<std::path::PathBuf> {
+    let data = real_data()?;
     if !data.join("minilm-l6/model.safetensors").exists() {
         eprintln!("skipped: no minilm-l6 in {}", data.display());
-        return;
+        return None;
     }
+    Some(data)
+}
+
+#[test]
+fn r2r_config_trains_and_every_policy_walks_valid_edges() {
+    let Some(data) = data_with_minilm() else {
+        return;
+    };
     let dir = tempfile::tempdir().unwrap();
     let cfg = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/r2r.toml");
     let run = dir.path().join("r2r");
@@ -68,11 +76,9 @@ fn r2r_config_trains_and_every_policy_walks_valid_edges() {
 
 #[test]
 fn reverie_config_trains_object_grounding_and_names_objects() {
-    let Some(data) = real_data() else { return };
-    if !data.join("minilm-l6/model.safetensors").exists() {
-        eprintln!("skipped: no minilm-l6 in {}", data.display());
+    let Some(data) = data_with_minilm() else {
         return;
-    }
+    };
     let dir = tempfile::tempdir().unwrap();
     let base = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/reverie.toml");
     // Fewer validation episodes: this checks the wiring, not the numbers.
@@ -159,11 +165,9 @@ fn reverie_config_trains_object_grounding_and_names_objects() {
 /// regenerate RESULTS.md (scripts/results.sh).
 #[test]
 fn the_published_r2r_checkpoint_reproduces_its_numbers() {
-    let Some(data) = real_data() else { return };
-    if !data.join("minilm-l6/model.safetensors").exists() {
-        eprintln!("skipped: no minilm-l6 in {}", data.display());
+    let Some(data) = data_with_minilm() else {
         return;
-    }
+    };
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
     let m = json(&ok(&[
