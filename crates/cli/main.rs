@@ -79,8 +79,9 @@ enum Command {
     Baseline(score::BaselineArgs),
     /// Benchmarks, each against a named baseline run in the same invocation: `bench env`
     /// (graphs + all-pairs shortest paths vs networkx, scoring throughput), `bench sos` (Scene
-    /// Object Spectrum vs NumPy, S_nav throughput), `bench model` (agent training step vs PyTorch), `bench train` (training and eval throughput
-    /// and peak RSS of a run config, flex against ndarray).
+    /// Object Spectrum vs NumPy, S_nav throughput), `bench model` (agent training step vs
+    /// PyTorch), `bench train` (training and eval throughput and peak RSS of a run config, flex
+    /// against ndarray).
     Bench {
         #[command(subcommand)]
         command: bench::BenchCommand,

@@ -17,11 +17,17 @@ use std::path::Path;
 pub const FORMAT: &str = "meta-explore-agent/1";
 
 /// Turns a load report into an error listing every missing, unexpected or mismatched tensor.
-pub fn check_apply(path: &Path, r: &ApplyResult, ignorable: fn(&str) -> bool) -> Result<()> {
+pub fn check_apply(
+    path: &Path,
+    r: &ApplyResult,
+    ignorable: fn(&str) -> bool,
+    absent: fn(&str) -> bool,
+) -> Result<()> {
     let mut problems: Vec<String> = r.errors.iter().map(|e| format!("  {e}")).collect();
     problems.extend(
         r.missing
             .iter()
+            .filter(|(name, _)| !absent(name))
             .map(|(name, _)| format!("  missing tensor {name}")),
     );
     problems.extend(
@@ -40,13 +46,15 @@ pub fn check_apply(path: &Path, r: &ApplyResult, ignorable: fn(&str) -> bool) ->
     }
 }
 
-/// Loads `store` (read from `path`) into `module`: every tensor must be present and fit, and
-/// every tensor of the file must be used unless `ignorable`.
+/// Loads `store` (read from `path`) into `module`: every tensor must be present (unless
+/// `absent` allows it: the module keeps its own) and fit, and every tensor of the file must be
+/// used unless `ignorable`.
 pub fn load_store<M: ModuleSnapshot, P: ModuleStore>(
     module: &mut M,
     path: &Path,
     store: &mut P,
     ignorable: fn(&str) -> bool,
+    absent: fn(&str) -> bool,
 ) -> Result<()>
 where
     P::Error: std::fmt::Display,
@@ -60,7 +68,7 @@ where
     let r = module
         .load_from(store)
         .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())))?;
-    check_apply(path, &r, ignorable)
+    check_apply(path, &r, ignorable, absent)
 }
 
 /// Metadata key of an export without the language encoder's tensors (`"true"`): a frozen
@@ -171,27 +179,14 @@ pub fn read_config(path: &Path) -> Result<AgentConfig> {
 /// Loads weights into an existing agent; every tensor must be present and fit. An export
 /// without the language encoder leaves `agent.lang` as it is (load the pretrained one first).
 pub fn load_weights(agent: &mut Agent, path: &Path) -> Result<()> {
+    // A file that does not exist is named by `load_store`.
     let language = !path.exists() || has_language(path)?;
+    let absent: fn(&str) -> bool = if language { |_| false } else { is_language };
     let mut store = SafetensorsStore::from_file(path)
         .with_from_adapter(PyTorchToBurnAdapter)
         .allow_partial(true)
         .validate(true);
-    if !language {
-        store = store.filter(PathFilter::new().with_predicate(|p, _| !is_language(p)));
-    }
-    if !path.exists() {
-        return Err(ModelError::Invalid(format!(
-            "{} does not exist",
-            path.display()
-        )));
-    }
-    let mut r = agent
-        .load_from(&mut store)
-        .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())))?;
-    if !language {
-        r.missing.retain(|(name, _)| !is_language(name));
-    }
-    check_apply(path, &r, |_| false)
+    load_store(agent, path, &mut store, |_| false, absent)
 }
 
 /// Builds the agent its file describes and loads its weights.
@@ -229,7 +224,7 @@ pub fn load_checkpoint(agent: &mut Agent, path: &Path) -> Result<()> {
     let mut store = BurnpackStore::from_file(path)
         .allow_partial(true)
         .validate(true);
-    load_store(agent, path, &mut store, |_| false)
+    load_store(agent, path, &mut store, |_| false, |_| false)
 }
 
 /// Number of scalar parameters.

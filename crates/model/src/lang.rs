@@ -174,6 +174,6 @@ impl BertEncoder {
             .remap(remap)
             .allow_partial(true)
             .validate(true);
-        crate::io::load_store(self, path, &mut store, ignorable)
+        crate::io::load_store(self, path, &mut store, ignorable, |_| false)
     }
 }

@@ -63,8 +63,8 @@ pub struct ModelConfig {
     /// backward and optimiser steps.
     pub freeze_language: bool,
     /// Width and heads of the map layers (panorama encoder, node tokens, cross-modal layers,
-    /// heads), set together; 0 = the language encoder's (384 / 12 for MiniLM). A narrower map adds a learnt
-    /// word projection and makes every navigation step several times cheaper.
+    /// heads), set together; 0 = the language encoder's (384 / 12 for MiniLM). A narrower map
+    /// adds a learnt word projection and makes every navigation step several times cheaper.
     pub map_hidden: usize,
     pub map_heads: usize,
 }

@@ -61,14 +61,12 @@ pub(crate) fn decide(
     let w = words.clone().select(0, idx(&rows));
     let lens: Vec<usize> = rows.iter().map(|&i| words_len[i]).collect();
     let mut input = step_input(&tokens, dim, w, word_mask(&lens, l, device), device);
-    let objects: Vec<NodeObjects> = if opts.ground {
-        deciders.iter().map(|&k| node_objects(&obs[k])).collect()
-    } else {
-        Vec::new()
-    };
-    if opts.ground {
-        input.objects = Some(object_tokens(&objects, device));
-    }
+    let objects: Vec<NodeObjects> = deciders
+        .iter()
+        .filter(|_| opts.ground)
+        .map(|&k| node_objects(&obs[k]))
+        .collect();
+    input.objects = opts.ground.then(|| object_tokens(&objects, device));
 
     // The panorama encoder learns through this step's fresh views: the current node's
     // embedding is their mean and each candidate's running mean holds its view with weight

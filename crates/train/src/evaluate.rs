@@ -25,7 +25,8 @@ pub struct EvalOutput {
 
 /// Runs `agent` (in validation mode) over `episodes` in batches of `batch`; `tick(n)` after
 /// every batch of `n` episodes; `language` caches the instruction encodings (the agent does
-/// not change during an evaluation, so [`WordCache::frozen`] is always right here). The `random` policy draws from `seed`.
+/// not change during an evaluation, so [`WordCache::frozen`] is always right here). The
+/// `random` policy draws from `seed`.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     setup: &Setup,

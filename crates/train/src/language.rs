@@ -30,6 +30,11 @@ impl WordCache {
         }
     }
 
+    /// Whether encodings are kept (the encoder does not learn).
+    pub fn caches(&self) -> bool {
+        self.cache.is_some()
+    }
+
     /// Instructions cached so far.
     pub fn len(&self) -> usize {
         self.cache.as_ref().map_or(0, |c| c.borrow().len())

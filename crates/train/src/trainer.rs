@@ -48,9 +48,7 @@ pub fn initial_agent(setup: &Setup, device: &Device) -> Result<Agent> {
     let c = &setup.config;
     let mut agent = setup.agent.init(device);
     if let Some(dir) = &setup.pretrained {
-        agent
-            .lang
-            .load_hf_safetensors(&dir.join("model.safetensors"))?;
+        load_pretrained_language(&mut agent, dir)?;
     }
     if let Some(init) = &c.train.init {
         load_any(&mut agent, init)?;
@@ -73,12 +71,17 @@ pub fn load_agent(setup: &Setup, device: &Device, path: &std::path::Path) -> Res
                 path.display()
             ))
         })?;
-        agent
-            .lang
-            .load_hf_safetensors(&dir.join("model.safetensors"))?;
+        load_pretrained_language(&mut agent, dir)?;
     }
     load_any(&mut agent, path)?;
     Ok(agent)
+}
+
+/// The pretrained encoder of folder `dir` (`model.safetensors`) into `agent.lang`.
+fn load_pretrained_language(agent: &mut Agent, dir: &std::path::Path) -> Result<()> {
+    Ok(agent
+        .lang
+        .load_hf_safetensors(&dir.join("model.safetensors"))?)
 }
 
 /// Loads weights from a run checkpoint (`.bpk`) or an exported `.safetensors`.
@@ -260,11 +263,12 @@ fn validate(
     let c = &setup.config;
     let device = c.model.device.device(false);
     let valid = agent.valid();
-    // A learning encoder is fixed for the length of one validation.
-    let fresh = WordCache::frozen();
-    let language = if c.model.freeze_language {
+    // An encoder that learns (no cache across iterations) is fixed for one validation.
+    let fresh;
+    let language = if language.caches() {
         language
     } else {
+        fresh = WordCache::frozen();
         &fresh
     };
     let mut out = Vec::new();
