@@ -6,6 +6,8 @@
 //!   clamped to 1; `[40, 80)` the box-count histogram, entry `40 + k - 1` = number of boxes of
 //!   category `k` in view `v`, divided by 4 and clamped to 1 (so both halves share a scale).
 //!   Objects of category 0 (unmapped names) are left out.
+//! - `objects_named`: `objects` plus each view's mean object-name embedding
+//!   ([`crate::names`]).
 //! - `file`: a safetensors file with one float32 tensor `[36, D]` per `"{scan}_{viewpoint}"`
 //!   (`scripts/convert_h5_features.py` writes it from DUET-style HDF5 features). The file is
 //!   memory-mapped; a lookup copies one viewpoint.
@@ -13,6 +15,7 @@
 use crate::categories::NUM_CATEGORIES;
 use crate::error::{EnvError, Result};
 use crate::geometry::{IMAGE_HEIGHT, IMAGE_WIDTH, VIEWS};
+use crate::names::NameEmbeddings;
 use crate::objects::{Annotations, ObjectAnnot};
 use safetensors::{Dtype, SafeTensors};
 use std::collections::HashMap;
@@ -133,10 +136,11 @@ impl FeatureFile {
     }
 }
 
-/// Where per-view features come from (config `features = "objects" | "file"`).
+/// Where per-view features come from (config `features = "objects" | "objects_named" | "file"`).
 #[derive(Debug, Clone)]
 pub enum FeatureSource {
     Objects(Arc<Annotations>),
+    NamedObjects(Arc<Annotations>, Arc<NameEmbeddings>),
     File(Arc<FeatureFile>),
 }
 
@@ -145,6 +149,7 @@ impl FeatureSource {
     pub fn dim(&self) -> usize {
         match self {
             FeatureSource::Objects(_) => OBJECT_FEATURE_DIM,
+            FeatureSource::NamedObjects(_, e) => OBJECT_FEATURE_DIM + e.dim(),
             FeatureSource::File(f) => f.dim(),
         }
     }
@@ -153,6 +158,7 @@ impl FeatureSource {
     pub fn view_features(&self, scan: &str, vp: &str) -> Result<Vec<f32>> {
         match self {
             FeatureSource::Objects(a) => Ok(object_view_features(a.objects(scan, vp))),
+            FeatureSource::NamedObjects(a, e) => Ok(e.view_features(a.objects(scan, vp))),
             FeatureSource::File(f) => f.get(scan, vp),
         }
     }

@@ -20,6 +20,7 @@ pub mod geometry;
 pub mod graph;
 pub mod io;
 pub mod metrics;
+pub mod names;
 pub mod objects;
 pub mod paths;
 pub mod score;

@@ -4,6 +4,7 @@
 use crate::cross::{CrossModalConfig, CrossModalLayer};
 use crate::heads::{ExplorationHead, FfnConfig, GroundingConfig, GroundingHead, ScalarHead};
 use crate::lang::{BertConfig, BertEncoder};
+use crate::layer::Activation;
 use crate::node::{NodeEmbedding, NodeEmbeddingConfig};
 use crate::pano::{PanoEncoder, PanoEncoderConfig};
 use burn::module::Module;
@@ -38,6 +39,14 @@ pub struct AgentConfig {
     pub map_hidden: Option<usize>,
     #[config(default = "None")]
     pub map_heads: Option<usize>,
+    /// Feed-forward non-linearity of the map layers (panorama and cross-modal); `None` = GELU
+    /// (an `Option` so weights files written before the field existed still load).
+    #[config(default = "None")]
+    pub activation: Option<Activation>,
+    /// Width `E` of the object-name embeddings the grounding head reads (`None`: categories
+    /// and geometry only).
+    #[config(default = "None")]
+    pub object_name_dim: Option<usize>,
 }
 
 impl AgentConfig {
@@ -74,6 +83,7 @@ impl AgentConfig {
         let d = self.hidden();
         let heads = self.heads();
         let ffn = FfnConfig::new(d);
+        let activation = self.activation.unwrap_or_default();
         Agent {
             lang: self.lang.init(device),
             word_proj: (d != self.lang.hidden)
@@ -82,6 +92,7 @@ impl AgentConfig {
                 .with_layers(self.pano_layers)
                 .with_heads(heads)
                 .with_dropout(self.dropout)
+                .with_activation(activation)
                 .init(device),
             nodes: NodeEmbeddingConfig::new(d)
                 .with_max_steps(self.max_steps)
@@ -93,6 +104,7 @@ impl AgentConfig {
                         .with_heads(heads)
                         .with_dropout(self.dropout)
                         .with_bidirectional(self.bidirectional && i + 1 < self.cross_layers)
+                        .with_activation(activation)
                         .init(device)
                 })
                 .collect(),
@@ -108,7 +120,9 @@ impl AgentConfig {
             critic: ScalarHead {
                 ffn: ffn.init(device),
             },
-            grounding: GroundingConfig::new(d).init(device),
+            grounding: GroundingConfig::new(d)
+                .with_name_dim(self.object_name_dim)
+                .init(device),
         }
     }
 }
@@ -136,6 +150,8 @@ pub struct ObjectTokens {
     pub geometry: Tensor<3>,
     /// `[B, O]`
     pub mask: Tensor<2, Bool>,
+    /// `[B, O, E]` object-name embeddings (with [`AgentConfig::object_name_dim`]).
+    pub names: Option<Tensor<3>>,
 }
 
 /// One navigation step's inputs; the language is encoded once per episode.
@@ -232,7 +248,7 @@ impl Agent {
                 .sum_dim(1)
                 .reshape([b, d]);
             self.grounding
-                .forward(state, o.categories, o.geometry, o.mask)
+                .forward(state, o.categories, o.geometry, o.names, o.mask)
         });
         StepOutput {
             logits: self.explore.forward(h.clone(), x.allowed),

@@ -8,7 +8,7 @@
 //! parameter learns).
 
 use crate::attention::{key_mask_bias, Attention, AttentionConfig};
-use crate::layer::feed_forward;
+use crate::layer::{feed_forward, Activation};
 use burn::module::{Module, Param};
 use burn::nn::{Dropout, DropoutConfig, LayerNorm, LayerNormConfig, Linear, LinearConfig};
 use burn::prelude::*;
@@ -23,6 +23,8 @@ pub struct CrossModalConfig {
     pub dropout: f64,
     #[config(default = false)]
     pub bidirectional: bool,
+    #[config(default = "Activation::Gelu")]
+    pub activation: Activation,
 }
 
 #[derive(Module, Debug)]
@@ -40,6 +42,8 @@ pub struct CrossModalLayer {
     pub ffn_out: Linear,
     pub ffn_norm: LayerNorm,
     pub dropout: Dropout,
+    #[module(skip)]
+    pub activation: Activation,
 }
 
 impl CrossModalConfig {
@@ -67,6 +71,7 @@ impl CrossModalConfig {
             ffn_out: LinearConfig::new(4 * self.hidden, self.hidden).init(device),
             ffn_norm: norm(),
             dropout: DropoutConfig::new(self.dropout).init(),
+            activation: self.activation,
         }
     }
 }
@@ -117,6 +122,7 @@ impl CrossModalLayer {
             &self.ffn_out,
             &self.ffn_norm,
             &self.dropout,
+            self.activation,
         );
         CrossModalOutput {
             nodes,

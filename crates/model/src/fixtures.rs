@@ -82,6 +82,7 @@ pub fn step_input(
             categories: Tensor::from_data(TensorData::new(cats, [b, o]), device),
             geometry: Tensor::random([b, o, OBJECT_GEOMETRY_DIM], normal, device),
             mask: Tensor::from_data(TensorData::new(mask, [b, o]), device),
+            names: None,
         }
     });
     StepInput {

@@ -98,6 +98,9 @@ impl ScalarHead {
 pub struct GroundingHead {
     pub category: Embedding,
     pub geometry: Linear,
+    /// Name embedding -> token, and -> a key matched against the node state.
+    pub name: Option<Linear>,
+    pub name_key: Option<Linear>,
     pub norm: LayerNorm,
     pub ffn: Ffn,
 }
@@ -105,6 +108,9 @@ pub struct GroundingHead {
 #[derive(Config, Debug)]
 pub struct GroundingConfig {
     pub hidden: usize,
+    /// Width of the object-name embeddings, when the tokens carry them.
+    #[config(default = "None")]
+    pub name_dim: Option<usize>,
 }
 
 impl GroundingConfig {
@@ -112,6 +118,12 @@ impl GroundingConfig {
         GroundingHead {
             category: EmbeddingConfig::new(OBJECT_CATEGORIES, self.hidden).init(device),
             geometry: LinearConfig::new(OBJECT_GEOMETRY_DIM, self.hidden).init(device),
+            name: self
+                .name_dim
+                .map(|e| LinearConfig::new(e, self.hidden).init(device)),
+            name_key: self
+                .name_dim
+                .map(|e| LinearConfig::new(e, self.hidden).init(device)),
             norm: LayerNormConfig::new(self.hidden).init(device),
             ffn: FfnConfig::new(self.hidden).init(device),
         }
@@ -120,20 +132,34 @@ impl GroundingConfig {
 
 impl GroundingHead {
     /// `state`: the current node's `[B, D]`; `categories`: `[B, O]`; `geometry`: `[B, O, 7]`;
-    /// `mask`: `[B, O]`. Returns masked logits `[B, O]`.
+    /// `names`: `[B, O, E]` (ignored by a head built without `name_dim`); `mask`: `[B, O]`.
+    /// Returns masked logits `[B, O]`: an FFN of token + state, plus, with names, the scaled
+    /// dot product of each name's key with the state (the instruction's object, as the
+    /// cross-modal layers put it into the node, against each label).
     pub fn forward(
         &self,
         state: Tensor<2>,
         categories: Tensor<2, Int>,
         geometry: Tensor<3>,
+        names: Option<Tensor<3>>,
         mask: Tensor<2, Bool>,
     ) -> Tensor<2> {
         let [b, o] = categories.dims();
         let d = state.dims()[1];
-        let tokens = self
-            .norm
-            .forward(self.category.forward(categories) + self.geometry.forward(geometry));
-        let x = tokens + state.reshape([b, 1, d]);
-        masked_logits(self.ffn.forward(x).reshape([b, o]), mask)
+        let mut tokens = self.category.forward(categories) + self.geometry.forward(geometry);
+        let mut matched = None;
+        if let (Some(proj), Some(key), Some(n)) = (&self.name, &self.name_key, names) {
+            tokens = tokens + proj.forward(n.clone());
+            let k = key.forward(n);
+            let q = state.clone().reshape([b, 1, d]);
+            matched = Some((k * q).sum_dim(2).reshape([b, o]) / (d as f64).sqrt());
+        }
+        let x = self.norm.forward(tokens) + state.reshape([b, 1, d]);
+        let logits = self.ffn.forward(x).reshape([b, o]);
+        let logits = match matched {
+            Some(m) => logits + m,
+            None => logits,
+        };
+        masked_logits(logits, mask)
     }
 }

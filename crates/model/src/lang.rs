@@ -4,7 +4,7 @@
 
 use crate::attention::key_mask_bias;
 use crate::error::ModelError;
-use crate::layer::{EncoderLayer, EncoderLayerConfig};
+use crate::layer::{Activation, EncoderLayer, EncoderLayerConfig};
 use burn::module::Module;
 use burn::nn::{Dropout, DropoutConfig, Embedding, EmbeddingConfig, LayerNorm, LayerNormConfig};
 use burn::prelude::*;
@@ -32,6 +32,10 @@ pub struct BertConfig {
     pub layer_norm_eps: f64,
     #[config(default = 0.1)]
     pub dropout: f64,
+    /// Feed-forward non-linearity; `None` = GELU (BERT's `hidden_act`; an `Option` so
+    /// weights files written before the field existed still load).
+    #[config(default = "None")]
+    pub activation: Option<Activation>,
 }
 
 impl BertConfig {
@@ -48,6 +52,16 @@ impl BertConfig {
                 ))
             })
         };
+        let activation = match v["hidden_act"].as_str().unwrap_or("gelu") {
+            "gelu" => None,
+            "relu" => Some(Activation::Relu),
+            other => {
+                return Err(ModelError::Invalid(format!(
+                    "{}: field `hidden_act` is {other:?}; supported: \"gelu\", \"relu\"",
+                    path.display()
+                )))
+            }
+        };
         Ok(BertConfig {
             vocab_size: get("vocab_size")?,
             hidden: get("hidden_size")?,
@@ -58,13 +72,15 @@ impl BertConfig {
             type_vocab: get("type_vocab_size")?,
             layer_norm_eps: v["layer_norm_eps"].as_f64().unwrap_or(1e-12),
             dropout: v["hidden_dropout_prob"].as_f64().unwrap_or(0.1),
+            activation,
         })
     }
 
     pub fn init(&self, device: &Device) -> BertEncoder {
         let layer = EncoderLayerConfig::new(self.hidden, self.heads, self.intermediate)
             .with_dropout(self.dropout)
-            .with_layer_norm_eps(self.layer_norm_eps);
+            .with_layer_norm_eps(self.layer_norm_eps)
+            .with_activation(self.activation.unwrap_or_default());
         BertEncoder {
             word: EmbeddingConfig::new(self.vocab_size, self.hidden).init(device),
             position: EmbeddingConfig::new(self.max_position, self.hidden).init(device),

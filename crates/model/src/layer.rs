@@ -1,12 +1,33 @@
 //! A BERT / post-LN transformer encoder layer: self-attention, residual + LayerNorm,
-//! feed-forward (GELU), residual + LayerNorm. Used by the language encoder and the panorama
-//! encoder.
+//! feed-forward (GELU or ReLU), residual + LayerNorm. Used by the language encoder and the
+//! panorama encoder.
 
 use crate::attention::{Attention, AttentionConfig};
 use burn::module::Module;
 use burn::nn::{Dropout, DropoutConfig, LayerNorm, LayerNormConfig, Linear, LinearConfig};
 use burn::prelude::*;
-use burn::tensor::activation::gelu;
+use burn::tensor::activation::{gelu, relu};
+use serde::{Deserialize, Serialize};
+
+/// The feed-forward non-linearity. GELU is BERT's (MiniLM's pretrained layers keep it);
+/// ReLU trains as well from scratch and costs far less on CPU: burn-flex evaluates GELU's
+/// `erf` one element at a time, measured with perf at a third of a demo training iteration.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    #[default]
+    Gelu,
+    Relu,
+}
+
+impl Activation {
+    pub fn forward<const D: usize>(self, x: Tensor<D>) -> Tensor<D> {
+        match self {
+            Activation::Gelu => gelu(x),
+            Activation::Relu => relu(x),
+        }
+    }
+}
 
 #[derive(Config, Debug)]
 pub struct EncoderLayerConfig {
@@ -17,6 +38,8 @@ pub struct EncoderLayerConfig {
     pub dropout: f64,
     #[config(default = 1e-12)]
     pub layer_norm_eps: f64,
+    #[config(default = "Activation::Gelu")]
+    pub activation: Activation,
 }
 
 #[derive(Module, Debug)]
@@ -27,6 +50,8 @@ pub struct EncoderLayer {
     pub ffn_out: Linear,
     pub ffn_norm: LayerNorm,
     pub dropout: Dropout,
+    #[module(skip)]
+    pub activation: Activation,
 }
 
 impl EncoderLayerConfig {
@@ -45,6 +70,7 @@ impl EncoderLayerConfig {
             ffn_out: LinearConfig::new(self.d_ff, self.d_model).init(device),
             ffn_norm: norm(),
             dropout: DropoutConfig::new(self.dropout).init(),
+            activation: self.activation,
         }
     }
 }
@@ -56,8 +82,9 @@ pub fn feed_forward(
     ffn_out: &Linear,
     norm: &LayerNorm,
     dropout: &Dropout,
+    activation: Activation,
 ) -> Tensor<3> {
-    let y = ffn_out.forward(gelu(ffn_in.forward(x.clone())));
+    let y = ffn_out.forward(activation.forward(ffn_in.forward(x.clone())));
     norm.forward(x + dropout.forward(y))
 }
 
@@ -73,6 +100,7 @@ impl EncoderLayer {
             &self.ffn_out,
             &self.ffn_norm,
             &self.dropout,
+            self.activation,
         );
         (x, probs)
     }

@@ -1,7 +1,7 @@
 //! Panorama encoder (Sec. 3.2, Fig. 3): the 36 view features of a visited node with their
 //! angles and navigability, through `n_pano` encoder layers; a node's embedding is the mean.
 
-use crate::layer::{EncoderLayer, EncoderLayerConfig};
+use crate::layer::{Activation, EncoderLayer, EncoderLayerConfig};
 use burn::module::Module;
 use burn::nn::{Embedding, EmbeddingConfig, LayerNorm, LayerNormConfig, Linear, LinearConfig};
 use burn::prelude::*;
@@ -22,6 +22,8 @@ pub struct PanoEncoderConfig {
     pub heads: usize,
     #[config(default = 0.1)]
     pub dropout: f64,
+    #[config(default = "Activation::Gelu")]
+    pub activation: Activation,
 }
 
 #[derive(Module, Debug)]
@@ -36,7 +38,8 @@ pub struct PanoEncoder {
 impl PanoEncoderConfig {
     pub fn init(&self, device: &Device) -> PanoEncoder {
         let layer = EncoderLayerConfig::new(self.hidden, self.heads, 4 * self.hidden)
-            .with_dropout(self.dropout);
+            .with_dropout(self.dropout)
+            .with_activation(self.activation);
         PanoEncoder {
             view: LinearConfig::new(self.view_dim, self.hidden).init(device),
             angle: LinearConfig::new(ANGLE_DIM, self.hidden).init(device),

@@ -54,6 +54,34 @@ fn a_map_narrower_than_the_language_round_trips_with_its_word_projection() {
     round_trip(c);
 }
 
+#[test]
+fn relu_layers_and_name_grounding_round_trip() {
+    use me_model::layer::Activation;
+    let c = config()
+        .with_activation(Some(Activation::Relu))
+        .with_object_name_dim(Some(12));
+    let agent = c.init(&device());
+    assert!(agent.grounding.name.is_some() && agent.grounding.name_key.is_some());
+    assert_eq!(agent.cross[0].activation, Activation::Relu);
+    assert_eq!(agent.pano.layers[0].activation, Activation::Relu);
+    round_trip(c);
+}
+
+#[test]
+fn architectures_written_before_the_activation_and_name_fields_still_read() {
+    // The published checkpoints' metadata has neither field: both mean "as before".
+    let mut v = serde_json::to_value(config()).unwrap();
+    let o = v.as_object_mut().unwrap();
+    o.remove("activation");
+    o.remove("object_name_dim");
+    o["lang"].as_object_mut().unwrap().remove("activation");
+    let back: AgentConfig = serde_json::from_value(v).unwrap();
+    assert_eq!(back, config());
+    let agent = back.init(&device());
+    assert_eq!(agent.cross[0].activation, me_model::layer::Activation::Gelu);
+    assert!(agent.grounding.name.is_none());
+}
+
 fn round_trip(c: AgentConfig) {
     let dev = device();
     let agent = c.init(&dev);

@@ -120,6 +120,40 @@ fn step_shapes_and_masked_nodes_get_zero_probability() {
 }
 
 #[test]
+fn object_names_move_the_grounding_logits_only_for_real_objects() {
+    let dev = device();
+    let c = small().with_object_name_dim(Some(6));
+    let agent = c.init(&dev);
+    let shape = StepShape {
+        b: 2,
+        n: 5,
+        l: 6,
+        o: 4,
+    };
+    let (ids, wmask) = word_batch(50, shape.b, shape.l, &dev);
+    let words = agent.encode_language(ids, wmask.clone());
+    let run = |scale: f32| {
+        let mut input = step_input(&c, shape, words.clone(), wmask.clone(), &dev);
+        let objects = input.objects.as_mut().unwrap();
+        let names: Vec<f32> = (0..2 * 4 * 6).map(|k| scale * (k % 5) as f32).collect();
+        objects.names = Some(Tensor::from_data(TensorData::new(names, [2, 4, 6]), &dev));
+        let mask: Vec<bool> = objects.mask.clone().into_data().try_to_vec().unwrap();
+        (to_vec(agent.step(input).object_logits.unwrap()), mask)
+    };
+    let ((a, mask), (b, _)) = (run(0.0), run(1.0));
+    for ((x, y), m) in a.iter().zip(&b).zip(&mask) {
+        if *m {
+            assert!(
+                (x - y).abs() > 1e-6,
+                "a real object's logit ignores its name"
+            );
+        } else {
+            assert_eq!(x, y, "a padded object stays masked");
+        }
+    }
+}
+
+#[test]
 fn bidirectional_layers_add_word_to_node_attention() {
     let dev = device();
     let one = small().init(&dev).num_params();

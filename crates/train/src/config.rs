@@ -4,6 +4,7 @@
 
 use crate::exploit::ExploitPolicy;
 use me_env::synth::SynthConfig;
+use me_model::layer::Activation;
 use me_model::DeviceKind;
 use me_sos::SosConfig;
 use serde::{Deserialize, Serialize};
@@ -32,7 +33,9 @@ pub struct DataConfig {
     pub dataset: String,
     pub train_split: String,
     pub val_splits: Vec<String>,
-    /// Per-view features: `objects` (from the REVERIE boxes) or `file` (`feature_file`).
+    /// Per-view features: `objects` (from the REVERIE boxes), `objects_named` (the same plus
+    /// each view's mean object-name embedding from the pretrained encoder; the grounding head
+    /// then reads the names too) or `file` (`feature_file`).
     pub features: String,
     pub feature_file: Option<PathBuf>,
     pub synth: SynthConfig,
@@ -67,6 +70,10 @@ pub struct ModelConfig {
     /// adds a learnt word projection and makes every navigation step several times cheaper.
     pub map_hidden: usize,
     pub map_heads: usize,
+    /// Feed-forward non-linearity of the layers trained from scratch (map layers, and the
+    /// `small` language encoder): `gelu` (BERT's) or `relu` (far cheaper on CPU). MiniLM keeps
+    /// its own GELU.
+    pub activation: Activation,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -158,6 +165,7 @@ impl Default for ModelConfig {
             freeze_language: false,
             map_hidden: 0,
             map_heads: 0,
+            activation: Activation::Gelu,
         }
     }
 }
@@ -246,9 +254,20 @@ impl RunConfig {
             ));
         }
         match (self.data.features.as_str(), &self.data.feature_file) {
-            ("objects", _) | ("file", Some(_)) => {}
+            ("objects" | "objects_named", _) | ("file", Some(_)) => {}
             ("file", None) => return Err("data.features = \"file\" needs data.feature_file".into()),
-            (f, _) => return Err(format!("data.features = {f:?}: use objects or file")),
+            (f, _) => {
+                return Err(format!(
+                    "data.features = {f:?}: use objects, objects_named or file"
+                ))
+            }
+        }
+        if self.data.features == "objects_named" && self.model.size != "minilm" {
+            return Err(
+                "data.features = \"objects_named\" needs model.size = \"minilm\" (the names \
+                 are embedded with the pretrained encoder)"
+                    .into(),
+            );
         }
         match (self.model.size.as_str(), &self.model.pretrained) {
             ("small", _) | ("minilm", Some(_)) => {}

@@ -16,6 +16,7 @@ use burn::prelude::*;
 use burn::tensor::activation::softmax;
 use burn::tensor::TensorData;
 use me_env::batch::{BatchEnv, Observation};
+use me_env::names::NameEmbeddings;
 use me_model::Agent;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -27,7 +28,7 @@ pub(crate) fn decide(
     env: &BatchEnv,
     infos: &[EpisodeInfo],
     spectra: &NodeSpectra,
-    opts: RolloutOptions,
+    opts: RolloutOptions<'_>,
     rng: &mut ChaCha8Rng,
     device: &Device,
     obs: &[Observation],
@@ -64,9 +65,11 @@ pub(crate) fn decide(
     let objects: Vec<NodeObjects> = deciders
         .iter()
         .filter(|_| opts.ground)
-        .map(|&k| node_objects(&obs[k]))
+        .map(|&k| node_objects(&obs[k], opts.names))
         .collect();
-    input.objects = opts.ground.then(|| object_tokens(&objects, device));
+    input.objects = opts
+        .ground
+        .then(|| object_tokens(&objects, opts.names.map(NameEmbeddings::dim), device));
 
     // The panorama encoder learns through this step's fresh views: the current node's
     // embedding is their mean and each candidate's running mean holds its view with weight

@@ -45,6 +45,7 @@ pub fn evaluate(
         exploit: policy,
         max_steps: setup.config.train.max_steps,
         ground: setup.grounds(),
+        names: setup.names.as_deref(),
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut predictions, mut records) = (Vec::new(), Vec::new());

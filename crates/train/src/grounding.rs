@@ -6,6 +6,7 @@ use burn::prelude::*;
 use burn::tensor::TensorData;
 use me_env::batch::Observation;
 use me_env::geometry::wrap_pi;
+use me_env::names::NameEmbeddings;
 use me_model::agent::ObjectTokens;
 use me_model::heads::OBJECT_GEOMETRY_DIM;
 use me_sos::pano::{focal_length, pixel_angles, view_angles, IMAGE_HEIGHT, IMAGE_WIDTH};
@@ -19,6 +20,8 @@ pub struct NodeObjects {
     pub categories: Vec<i64>,
     /// `[O, 7]` row-major: see [`object_geometry`].
     pub geometry: Vec<f32>,
+    /// `[O, E]` row-major name embeddings (empty without them; zeros for an unknown name).
+    pub names: Vec<f32>,
 }
 
 impl NodeObjects {
@@ -59,8 +62,9 @@ pub fn object_geometry(view: usize, bbox: [f64; 4], heading: f64) -> [f32; OBJEC
     ]
 }
 
-/// The tokens of `obs`'s objects; each object is placed by its largest box.
-pub fn node_objects(obs: &Observation) -> NodeObjects {
+/// The tokens of `obs`'s objects; each object is placed by its largest box and, with
+/// `names`, carries its name's embedding.
+pub fn node_objects(obs: &Observation, names: Option<&NameEmbeddings>) -> NodeObjects {
     let mut out = NodeObjects::default();
     for o in &obs.objects {
         let Some(b) = o
@@ -74,15 +78,33 @@ pub fn node_objects(obs: &Observation) -> NodeObjects {
         out.categories.push(o.category as i64);
         out.geometry
             .extend(object_geometry(b.view as usize, b.bbox, obs.heading));
+        if let Some(e) = names {
+            match e.get(&o.name) {
+                Some(v) => out.names.extend_from_slice(v),
+                None => out.names.extend(std::iter::repeat_n(0.0, e.dim())),
+            }
+        }
     }
     out
 }
 
 /// Padded tokens `[B, O]` of several nodes (`O` >= 1; a node without objects has none valid,
 /// and its grounding logits are all masked).
-pub fn object_tokens(nodes: &[NodeObjects], device: &Device) -> ObjectTokens {
+/// `name_dim`: the width `E` of the name embeddings (`None`: tokens without names).
+pub fn object_tokens(
+    nodes: &[NodeObjects],
+    name_dim: Option<usize>,
+    device: &Device,
+) -> ObjectTokens {
     let b = nodes.len();
     let o = nodes.iter().map(NodeObjects::len).max().unwrap_or(0).max(1);
+    let names = name_dim.map(|e| {
+        let mut v = vec![0f32; b * o * e];
+        for (r, n) in nodes.iter().enumerate() {
+            v[r * o * e..][..n.names.len()].copy_from_slice(&n.names);
+        }
+        Tensor::from_data(TensorData::new(v, [b, o, e]), device)
+    });
     let mut categories = vec![0i64; b * o];
     let mut geometry = vec![0f32; b * o * OBJECT_GEOMETRY_DIM];
     let mut mask = vec![false; b * o];
@@ -98,6 +120,7 @@ pub fn object_tokens(nodes: &[NodeObjects], device: &Device) -> ObjectTokens {
             device,
         ),
         mask: Tensor::from_data(TensorData::new(mask, [b, o]), device),
+        names,
     }
 }
 
@@ -130,9 +153,12 @@ mod tests {
             ids: vec!["7".into()],
             categories: vec![3],
             geometry: vec![0.5; OBJECT_GEOMETRY_DIM],
+            names: vec![1.0, 2.0],
         };
-        let t = object_tokens(&[one.clone(), NodeObjects::default()], &dev);
+        let t = object_tokens(&[one.clone(), NodeObjects::default()], Some(2), &dev);
         assert_eq!(t.categories.dims(), [2, 1]);
+        let names: Vec<f32> = t.names.unwrap().into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(names, vec![1.0, 2.0, 0.0, 0.0]);
         let mask: Vec<bool> = t.mask.into_data().try_to_vec::<bool>().unwrap();
         assert_eq!(mask, vec![true, false]);
         assert_eq!(one.index_of("7"), Some(0));

@@ -27,6 +27,7 @@ pub mod language;
 pub mod losses;
 pub mod map;
 pub mod nav_analysis;
+pub mod object_names;
 pub mod objective;
 pub mod optim;
 pub mod plot;

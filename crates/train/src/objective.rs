@@ -4,7 +4,7 @@
 
 use crate::config::LossWeights;
 use crate::losses::{correlation_loss, imitation_loss, mode_loss, progress_loss, progress_target};
-use crate::rl::{advantages, discounted_returns, step_reward};
+use crate::rl::{advantages, discounted_returns, episode_rewards};
 use crate::rollout::{host, DecisionStep, Rollout};
 use burn::prelude::*;
 use burn::tensor::activation::log_softmax;
@@ -193,24 +193,22 @@ pub fn a2c_objective(
     }
     let mut total_return = 0.0;
     for (i, seq) in by_ep.iter().enumerate() {
-        let mut rewards = Vec::with_capacity(seq.len());
-        for (j, &(k, row)) in seq.iter().enumerate() {
-            let d = &r.decisions[k];
-            let here = d.goal_distance[row];
-            let stop = r.records[i]
-                .steps
-                .get(j)
-                .is_some_and(|x| x.target.is_none());
-            let rw = if stop {
-                step_reward(here, here, Some(s.rules[i].succeeds(here)))
-            } else {
-                let next = seq.get(j + 1).map_or(r.final_distance[i], |&(k2, r2)| {
-                    r.decisions[k2].goal_distance[r2]
-                });
-                step_reward(here, next, None)
-            };
-            rewards.push(rw);
-        }
+        let distances: Vec<f64> = seq
+            .iter()
+            .map(|&(k, row)| r.decisions[k].goal_distance[row])
+            .collect();
+        let stops: Vec<bool> = (0..seq.len())
+            .map(|j| {
+                r.records[i]
+                    .steps
+                    .get(j)
+                    .is_some_and(|x| x.target.is_none())
+            })
+            .collect();
+        let rule = &s.rules[i];
+        let rewards = episode_rewards(&distances, &stops, r.final_distance[i], |d| {
+            rule.succeeds(d)
+        });
         let returns = discounted_returns(&rewards, s.gamma, 0.0);
         total_return += returns.first().copied().unwrap_or(0.0);
         let vals: Vec<f64> = seq.iter().map(|&(k, row)| values[k][row] as f64).collect();

@@ -20,6 +20,35 @@ pub fn step_reward(d_before: f64, d_after: f64, stop: Option<bool>) -> f64 {
     }
 }
 
+/// Rewards of one episode's decisions. `distances[j]`: goal distance at decision `j`;
+/// `stops[j]`: decision `j` stopped; `final_distance`: where the episode ended; `succeeds`:
+/// the data set's success rule. A move is rewarded by the distance to the next decision (or
+/// to the end). An episode cut off by the budget ends at its last move all the same, and that
+/// move also earns the stop reward of where it ended (RecBERT's terminal reward): without it,
+/// wandering until `T` (return ~0) beats any wrong stop (-2), and finetuning learns not to stop.
+pub fn episode_rewards(
+    distances: &[f64],
+    stops: &[bool],
+    final_distance: f64,
+    succeeds: impl Fn(f64) -> bool,
+) -> Vec<f64> {
+    let n = distances.len();
+    (0..n)
+        .map(|j| {
+            let here = distances[j];
+            if stops[j] {
+                return step_reward(here, here, Some(succeeds(here)));
+            }
+            let next = distances.get(j + 1).copied().unwrap_or(final_distance);
+            let mut r = step_reward(here, next, None);
+            if j + 1 == n {
+                r += step_reward(next, next, Some(succeeds(final_distance)));
+            }
+            r
+        })
+        .collect()
+}
+
 /// Discounted returns `R_t = r_t + gamma * R_{t+1}`, bootstrapped from `last_value` when the
 /// episode was cut off (0 when it ended with a stop).
 pub fn discounted_returns(rewards: &[f64], gamma: f64, last_value: f64) -> Vec<f64> {
@@ -40,6 +69,26 @@ pub fn advantages(returns: &[f64], values: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_episode_out_of_budget_is_judged_where_it_ended() {
+        let ok = |d: f64| d <= 3.0;
+        // Stopped on its own at 2 m after two good moves: +1 +1 +2.
+        assert_eq!(
+            episode_rewards(&[9.0, 6.0, 2.0], &[false, false, true], 2.0, ok),
+            vec![1.0, 1.0, 2.0]
+        );
+        // Cut off: the last move (6 -> 7 m) is -1 and the episode failed there, -2 more.
+        assert_eq!(
+            episode_rewards(&[9.0, 6.0], &[false, false], 7.0, ok),
+            vec![1.0, -3.0]
+        );
+        // Cut off inside the radius: the last move earns +1 and the success +2.
+        assert_eq!(
+            episode_rewards(&[9.0, 6.0], &[false, false], 2.5, ok),
+            vec![1.0, 3.0]
+        );
+    }
 
     #[test]
     fn rewards_returns_and_advantages_by_hand() {

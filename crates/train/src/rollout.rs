@@ -17,6 +17,7 @@ use crate::views::panorama_batch;
 use burn::prelude::*;
 use burn::tensor::TensorData;
 use me_env::batch::{Action, BatchEnv, Observation};
+use me_env::names::NameEmbeddings;
 use me_model::{Agent, StepOutput};
 use rand_chacha::ChaCha8Rng;
 use std::collections::{HashSet, VecDeque};
@@ -34,7 +35,7 @@ pub enum Drive {
 }
 
 #[derive(Debug, Clone, Copy)]
-pub struct RolloutOptions {
+pub struct RolloutOptions<'a> {
     pub drive: Drive,
     pub exploit: ExploitPolicy,
     /// Step budget `T`.
@@ -42,6 +43,8 @@ pub struct RolloutOptions {
     /// Name the target object at each decision (REVERIE): object tokens feed the grounding
     /// head, the last decision at the final node gives the prediction.
     pub ground: bool,
+    /// Object-name embeddings for the grounding head's tokens (`objects_named` features).
+    pub names: Option<&'a NameEmbeddings>,
 }
 
 /// The model's outputs at one decision step and who took them, for the losses.
@@ -107,7 +110,7 @@ pub fn rollout(
     infos: &[EpisodeInfo],
     spectra: &NodeSpectra,
     language: &WordCache,
-    opts: RolloutOptions,
+    opts: RolloutOptions<'_>,
     rng: &mut ChaCha8Rng,
     device: &Device,
 ) -> Result<Rollout> {

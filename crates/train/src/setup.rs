@@ -4,12 +4,15 @@
 
 use crate::config::RunConfig;
 use crate::error::{Result, TrainError};
+use crate::object_names::embed_object_names;
 use crate::spectra::{build_stats, node_spectra, object_vocab, NodeSpectra, SpectrumMaker};
 use me_env::episode::Target;
 use me_env::features::{FeatureFile, FeatureSource};
+use me_env::names::NameEmbeddings;
 use me_env::source::Loaded;
 use me_env::{Dataset, Episode};
 use me_model::lang::BertConfig;
+use me_model::layer::Activation;
 use me_model::tokenizer::InstructionTokenizer;
 use me_model::AgentConfig;
 use me_sos::{ObjectVocab, Sos, TokenOrder};
@@ -30,6 +33,8 @@ pub struct Setup {
     pub vocab: ObjectVocab,
     /// The pretrained language encoder's folder (size `minilm`), resolved once.
     pub pretrained: Option<PathBuf>,
+    /// Object-name embeddings (`objects_named` features): the grounding head's name tokens.
+    pub names: Option<Arc<NameEmbeddings>>,
 }
 
 /// What the agent loop needs of an episode besides its observations.
@@ -72,6 +77,12 @@ pub fn resolve(data_dir: Option<&Path>, p: &Path) -> PathBuf {
     }
 }
 
+/// GELU is written as `None` in the architecture, as before the option existed, so weights
+/// files of either age compare equal to the config that made them.
+fn non_default(a: Activation) -> Option<Activation> {
+    (a != Activation::default()).then_some(a)
+}
+
 impl Setup {
     /// Loads the world, features, tokenizer and spectra. `phase` announces slow steps.
     pub fn open(config: RunConfig, phase: &dyn Fn(&str)) -> Result<Self> {
@@ -98,13 +109,6 @@ impl Setup {
         }
         phase("loading the world");
         let loaded = Loaded::open(dir, &config.data.synth, true)?;
-        let features = match (config.data.features.as_str(), &config.data.feature_file) {
-            ("file", Some(f)) => {
-                let f = resolve(dir, f);
-                FeatureSource::File(Arc::new(FeatureFile::open(&f)?))
-            }
-            _ => FeatureSource::Objects(loaded.world.annotations.clone()),
-        };
         let m = &config.model;
         let pretrained = (m.size == "minilm").then(|| {
             resolve(
@@ -126,9 +130,41 @@ impl Setup {
                     .with_heads(m.heads)
                     .with_layers(m.lang_layers)
                     .with_intermediate(4 * m.hidden)
-                    .with_max_position(m.max_words.max(128));
+                    .with_max_position(m.max_words.max(128))
+                    .with_activation(non_default(m.activation));
                 (tok, lang)
             }
+        };
+        let annotations = &loaded.world.annotations;
+        let (features, names) = match (config.data.features.as_str(), &config.data.feature_file) {
+            ("file", Some(f)) => {
+                let f = resolve(dir, f);
+                (FeatureSource::File(Arc::new(FeatureFile::open(&f)?)), None)
+            }
+            ("objects_named", _) => {
+                let p = pretrained.as_ref().ok_or_else(|| {
+                    TrainError::Invalid(
+                        "data.features = \"objects_named\" needs model.size = \"minilm\" \
+                         (the names are embedded with the pretrained encoder)"
+                            .into(),
+                    )
+                })?;
+                phase("embedding object names");
+                let device = m.device.device(false);
+                let e = embed_object_names(
+                    annotations,
+                    &tokenizer,
+                    &lang,
+                    &p.join("model.safetensors"),
+                    &device,
+                )?;
+                let e = Arc::new(e);
+                (
+                    FeatureSource::NamedObjects(annotations.clone(), e.clone()),
+                    Some(e),
+                )
+            }
+            _ => (FeatureSource::Objects(annotations.clone()), None),
         };
         let agent = AgentConfig::new(lang)
             .with_view_dim(features.dim())
@@ -137,7 +173,9 @@ impl Setup {
             .with_max_steps((config.train.max_steps + 2).max(32))
             .with_dropout(m.dropout)
             .with_map_hidden((m.map_hidden > 0).then_some(m.map_hidden))
-            .with_map_heads((m.map_heads > 0).then_some(m.map_heads));
+            .with_map_heads((m.map_heads > 0).then_some(m.map_heads))
+            .with_activation(non_default(m.activation))
+            .with_object_name_dim(names.as_ref().map(|e| e.dim()));
         phase("scene object spectra");
         let world = &loaded.world;
         let stats = build_stats(world, &loaded.train_scans()?, &config.sos);
@@ -160,6 +198,7 @@ impl Setup {
             references,
             vocab,
             pretrained,
+            names,
         })
     }
 

@@ -166,6 +166,7 @@ fn iteration(
             exploit: t.exploit,
             max_steps: t.max_steps,
             ground: setup.grounds(),
+            names: setup.names.as_deref(),
         };
         rollout(
             agent,
