@@ -113,6 +113,10 @@ pub struct TrainConfig {
     pub student_loss: Option<LossWeights>,
     /// A2C finetuning after `iters` DAgger iterations.
     pub a2c_iters: usize,
+    /// The first this many A2C iterations train the critic (and the other terms) but not the
+    /// actor's `L_RL`: a DAgger checkpoint's critic is untrained, and advantages against it
+    /// are noise that the policy would follow.
+    pub a2c_critic_warmup: usize,
     pub gamma: f64,
     pub entropy: f64,
     pub exploit: ExploitPolicy,
@@ -198,6 +202,7 @@ impl Default for TrainConfig {
             loss: LossWeights::default(),
             student_loss: None,
             a2c_iters: 0,
+            a2c_critic_warmup: 0,
             gamma: 0.9,
             entropy: 0.01,
             exploit: ExploitPolicy::Spectral,

@@ -159,6 +159,9 @@ pub struct A2cSettings<'a> {
     pub entropy: f64,
     /// Weight `lambda` of the imitation term inside `L_RL`.
     pub il: f64,
+    /// Weight of the actor's terms (policy gradient and entropy bonus): 0 while the critic
+    /// warms up.
+    pub actor: f64,
     pub rules: &'a [SuccessRule],
     pub weights: &'a LossWeights,
 }
@@ -258,7 +261,8 @@ pub fn a2c_objective(
         ("progress", s.weights.progress),
         ("corr", s.weights.corr),
         ("il", s.il),
-        ("neg_entropy", s.entropy),
+        ("rl", s.actor),
+        ("neg_entropy", s.entropy * s.actor),
     ])?;
     o.parts
         .insert("return".into(), total_return / batch.max(1) as f64);

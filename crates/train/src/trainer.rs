@@ -240,6 +240,11 @@ fn iteration(
             gamma: t.gamma,
             entropy: t.entropy,
             il: t.loss.il,
+            actor: if it - t.iters < t.a2c_critic_warmup {
+                0.0
+            } else {
+                1.0
+            },
             rules: &rules,
             weights: &t.loss,
         };
