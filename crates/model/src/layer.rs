@@ -11,7 +11,8 @@ use serde::{Deserialize, Serialize};
 
 /// The feed-forward non-linearity. GELU is BERT's (MiniLM's pretrained layers keep it);
 /// ReLU trains as well from scratch and costs far less on CPU: burn-flex evaluates GELU's
-/// `erf` one element at a time, measured with perf at a third of a demo training iteration.
+/// `erf` one element at a time (libm's scalar `erff`); ReLU made a demo training iteration
+/// 1.17x faster.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Activation {

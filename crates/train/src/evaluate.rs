@@ -47,6 +47,9 @@ pub fn evaluate(
         ground: setup.grounds(),
         names: setup.names.as_deref(),
     };
+    // Every instruction of the split, encoded in calls of equal-length instructions.
+    let all: Vec<&[u32]> = infos.iter().map(|i| i.tokens.as_slice()).collect();
+    language.prefill(agent, &all, device);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut predictions, mut records) = (Vec::new(), Vec::new());
     for (eps, inf) in episodes.chunks(batch).zip(infos.chunks(batch)) {

@@ -9,7 +9,10 @@ use burn::tensor::{Bool, TensorData};
 use me_model::tokenizer::TokenBatch;
 use me_model::Agent;
 use std::cell::RefCell;
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap, HashSet};
+
+/// Instructions per encoder call of [`WordCache::prefill`].
+pub const PREFILL_CHUNK: usize = 32;
 
 /// Encoder outputs `[len, D_lang]` by token ids; `None` = encode every batch afresh (a
 /// language encoder that learns).
@@ -44,6 +47,39 @@ impl WordCache {
         self.len() == 0
     }
 
+    /// Encodes every instruction of `tokens` not cached yet (no-op without a cache), up to
+    /// [`PREFILL_CHUNK`] instructions of the same length per encoder call. Equal lengths need
+    /// no padding and every row of the encoder is computed on its own (per-row matmuls,
+    /// softmax and LayerNorm), so an encoding does not depend on which instructions shared
+    /// its call (resumed runs see the same numbers); `eval` prefills a whole split at once.
+    pub fn prefill(&self, agent: &Agent, tokens: &[&[u32]], device: &Device) {
+        let Some(cache) = &self.cache else {
+            return;
+        };
+        let mut cache = cache.borrow_mut();
+        let mut by_len: BTreeMap<usize, Vec<Vec<u32>>> = BTreeMap::new();
+        let mut queued = HashSet::new();
+        for t in tokens {
+            if !cache.contains_key(*t) && queued.insert(t.to_vec()) {
+                by_len.entry(t.len()).or_default().push(t.to_vec());
+            }
+        }
+        for (len, group) in by_len {
+            for chunk in group.chunks(PREFILL_CHUNK) {
+                let one = TokenBatch {
+                    ids: chunk.to_vec(),
+                    len: len.max(1),
+                };
+                let (i, m) = one.tensors(device);
+                let out = host(agent.lang.forward(i, m));
+                let per = out.len() / chunk.len();
+                for (t, enc) in chunk.iter().zip(out.chunks_exact(per)) {
+                    cache.insert(t.clone(), enc.to_vec());
+                }
+            }
+        }
+    }
+
     /// Words `[B, L, D]` (map width, gradients reach the word projection) and their mask
     /// `[B, L]`, `L` the longest instruction of the batch.
     pub fn encode(
@@ -60,20 +96,12 @@ impl WordCache {
         let Some(cache) = &self.cache else {
             return (agent.encode_language(ids, mask.clone()), mask);
         };
+        self.prefill(agent, tokens, device);
         let d = agent.lang.word.weight.val().dims()[1];
-        let mut cache = cache.borrow_mut();
+        let cache = cache.borrow();
         let mut padded = vec![0f32; batch.ids.len() * batch.len * d];
         for (row, tokens) in batch.ids.iter().enumerate() {
-            // One instruction at a time, unpadded: the cached value does not depend on which
-            // batch met it first (resumed runs see the same numbers).
-            let enc = cache.entry(tokens.clone()).or_insert_with(|| {
-                let one = TokenBatch {
-                    ids: vec![tokens.clone()],
-                    len: tokens.len().max(1),
-                };
-                let (i, m) = one.tensors(device);
-                host(agent.lang.forward(i, m))
-            });
+            let enc = &cache[tokens];
             let start = row * batch.len * d;
             padded[start..start + enc.len()].copy_from_slice(enc);
         }
@@ -129,5 +157,28 @@ mod tests {
             w1.slice([1..2, 0..3, 0..32]).into_data()
         );
         assert_eq!(off.len(), 0);
+    }
+
+    #[test]
+    fn an_encoding_does_not_depend_on_the_instructions_prefilled_with_it() {
+        #[allow(deprecated)]
+        let dev = Device::ndarray();
+        let agent = AgentConfig::small(30).with_dropout(0.0).init(&dev);
+        let same_len: Vec<Vec<u32>> = (0..5u32).map(|k| vec![1, 3 + k, 7, 2 + k % 2]).collect();
+        let refs: Vec<&[u32]> = same_len.iter().map(Vec::as_slice).collect();
+        let together = WordCache::frozen();
+        together.prefill(&agent, &refs, &dev);
+        assert_eq!(together.len(), 5);
+        for t in &refs {
+            let alone = WordCache::frozen();
+            let (a, _) = alone.encode(&agent, &[t], &dev);
+            let (b, _) = together.encode(&agent, &[t], &dev);
+            assert_eq!(a.into_data(), b.into_data(), "{t:?}");
+        }
+        assert_eq!(
+            together.len(),
+            5,
+            "prefilled instructions are not encoded again"
+        );
     }
 }
