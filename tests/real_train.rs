@@ -165,6 +165,39 @@ fn reverie_config_trains_object_grounding_and_names_objects() {
 /// regenerate RESULTS.md (scripts/results.sh).
 #[test]
 fn the_published_r2r_checkpoint_reproduces_its_numbers() {
+    published_reproduces(
+        "configs/r2r_dagger.toml",
+        "checkpoints/published/r2r/agent.safetensors",
+        48,
+        &[
+            ("sr", 18.75),
+            ("spl", 14.691603725935915),
+            ("tl", 16.18079437872657),
+            ("ne", 8.489139894350204),
+            ("osr", 39.58333333333333),
+        ],
+    );
+}
+
+#[test]
+fn the_published_reverie_checkpoint_reproduces_its_numbers() {
+    published_reproduces(
+        "configs/reverie.toml",
+        "checkpoints/published/reverie/agent.safetensors",
+        96,
+        &[
+            ("sr", 12.5),
+            ("spl", 10.975420612664676),
+            ("rgs", 1.0416666666666665),
+            ("tl", 12.792360389225282),
+            ("osr", 20.833333333333336),
+        ],
+    );
+}
+
+/// `eval --exploit spectral` of a committed checkpoint on `limit` val_unseen episodes gives
+/// the metrics measured when it was published (docs/RESULTS.md).
+fn published_reproduces(config: &str, checkpoint: &str, limit: usize, want: &[(&str, f64)]) {
     let Some(data) = data_with_minilm() else {
         return;
     };
@@ -173,15 +206,15 @@ fn the_published_r2r_checkpoint_reproduces_its_numbers() {
     let m = json(&ok(&[
         "eval",
         "--config",
-        s(&root.join("configs/r2r_dagger.toml")),
+        s(&root.join(config)),
         "--data-dir",
         s(&data),
         "--checkpoint",
-        s(&root.join("checkpoints/published/r2r/agent.safetensors")),
+        s(&root.join(checkpoint)),
         "--split",
         "val_unseen",
         "--limit",
-        "48",
+        &limit.to_string(),
         "--exploit",
         "spectral",
         "--json",
@@ -189,14 +222,11 @@ fn the_published_r2r_checkpoint_reproduces_its_numbers() {
         s(dir.path()),
     ]));
     let got = &m[0]["metrics"];
-    for (k, want) in [
-        ("sr", 18.75),
-        ("spl", 14.691603725935915),
-        ("tl", 16.18079437872657),
-        ("ne", 8.489139894350204),
-        ("osr", 39.58333333333333),
-    ] {
+    for &(k, w) in want {
         let v = got[k].as_f64().unwrap();
-        assert!((v - want).abs() < 1e-6, "{k}: {v} vs published {want}");
+        assert!(
+            (v - w).abs() < 1e-6,
+            "{checkpoint} {k}: {v} vs published {w}"
+        );
     }
 }
