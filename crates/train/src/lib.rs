@@ -8,7 +8,10 @@
 //!   [`exploit`], map paths walked edge by edge), leaving a [`record`] per episode.
 //! - [`expert`] (DAgger labels), [`losses`], [`rl`] and [`objective`] (DAgger and A2C
 //!   objectives), [`optim`] (global-norm clipping, schedule), [`trainer`] (the loop),
-//!   [`checkpoint`] (the run folder), [`evaluate`].
+//!   [`loading`] (the agent a run starts from or evaluates), [`checkpoint`] (the run folder),
+//!   [`evaluate`].
+//! - [`language`] (the frozen encoder's instruction cache) and [`object_names`] (label
+//!   embeddings of the `objects_named` features).
 //! - [`spectra`]: viewpoint SOS from the environment's boxes; [`nav_analysis`] and
 //!   [`augment`]: the supplementary's Fig. 7; [`plot`] and [`viz`]: SVG charts and maps.
 //! - [`error`]: the crate's error, naming files and keys.
@@ -24,6 +27,7 @@ pub mod expert;
 pub mod exploit;
 pub mod grounding;
 pub mod language;
+pub mod loading;
 pub mod losses;
 pub mod map;
 pub mod nav_analysis;

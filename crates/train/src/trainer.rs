@@ -10,6 +10,7 @@ use crate::checkpoint::{append, checkpoint_names, truncate_log, RunDir, RunState
 use crate::error::{Result, TrainError};
 use crate::evaluate::{eval_subset, evaluate};
 use crate::language::WordCache;
+pub use crate::loading::{initial_agent, load_agent, load_any};
 use crate::objective::{a2c_objective, dagger_objective, A2cSettings, Objective};
 use crate::optim::{clip_global_norm, learning_rate};
 use crate::rollout::{rollout, Drive, RolloutOptions};
@@ -41,58 +42,6 @@ pub trait TrainHooks {
 
 pub struct NoHooks;
 impl TrainHooks for NoHooks {}
-
-/// The agent of a run's config, with pretrained / initial weights loaded and the language
-/// encoder frozen when configured.
-pub fn initial_agent(setup: &Setup, device: &Device) -> Result<Agent> {
-    let c = &setup.config;
-    let mut agent = setup.agent.init(device);
-    if let Some(dir) = &setup.pretrained {
-        load_pretrained_language(&mut agent, dir)?;
-    }
-    if let Some(init) = &c.train.init {
-        load_any(&mut agent, init)?;
-    }
-    if c.model.freeze_language {
-        agent.lang = agent.lang.no_grad();
-    }
-    Ok(agent)
-}
-
-/// The agent of `setup` with the weights of `path` (a run's `.bpk` or an export). An export
-/// without its language encoder gets the pretrained one the config names.
-pub fn load_agent(setup: &Setup, device: &Device, path: &std::path::Path) -> Result<Agent> {
-    let mut agent = setup.agent.init(device);
-    let export = path.extension().is_some_and(|e| e == "safetensors");
-    if export && path.exists() && !me_model::io::has_language(path)? {
-        let dir = setup.pretrained.as_ref().ok_or_else(|| {
-            TrainError::Invalid(format!(
-                "{}: exported without its language encoder, and the config names no pretrained one (model.size = \"minilm\")",
-                path.display()
-            ))
-        })?;
-        load_pretrained_language(&mut agent, dir)?;
-    }
-    load_any(&mut agent, path)?;
-    Ok(agent)
-}
-
-/// The pretrained encoder of folder `dir` (`model.safetensors`) into `agent.lang`.
-fn load_pretrained_language(agent: &mut Agent, dir: &std::path::Path) -> Result<()> {
-    Ok(agent
-        .lang
-        .load_hf_safetensors(&dir.join("model.safetensors"))?)
-}
-
-/// Loads weights from a run checkpoint (`.bpk`) or an exported `.safetensors`.
-pub fn load_any(agent: &mut Agent, path: &std::path::Path) -> Result<()> {
-    if path.extension().is_some_and(|e| e == "safetensors") {
-        me_model::io::load_weights(agent, path)?;
-    } else {
-        me_model::io::load_checkpoint(agent, path)?;
-    }
-    Ok(())
-}
 
 struct Batches {
     n: usize,
