@@ -60,7 +60,7 @@ impl NameEmbeddings {
         self.by_name.is_empty()
     }
 
-    /// The vector of a raw name (zeros for a name it does not hold).
+    /// The vector of a raw name (`None` for a name it does not hold).
     pub fn get(&self, raw: &str) -> Option<&[f32]> {
         self.by_name.get(raw).map(Vec::as_slice)
     }
@@ -96,6 +96,7 @@ impl NameEmbeddings {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::categories::NUM_CATEGORIES;
     use crate::objects::ViewBox;
 
     fn obj(id: &str, name: &str, category: u8, views: &[u8]) -> ObjectAnnot {
@@ -157,9 +158,7 @@ mod tests {
         // The histogram part is the `objects` features: vase (category 39) in view 0 twice.
         let base = object_view_features(&objects);
         assert_eq!(&f[..OBJECT_FEATURE_DIM], &base[..OBJECT_FEATURE_DIM]);
-        assert_eq!(f[NUM_HALF + 38], 0.5);
+        assert_eq!(f[NUM_CATEGORIES + 38], 0.5);
         assert!(NameEmbeddings::new(3, HashMap::from([("x".into(), vec![0.0])])).is_err());
     }
-
-    const NUM_HALF: usize = OBJECT_FEATURE_DIM / 2;
 }

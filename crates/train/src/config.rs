@@ -5,6 +5,10 @@
 use crate::exploit::ExploitPolicy;
 use me_env::synth::SynthConfig;
 use me_model::layer::Activation;
+
+/// `objects_named` without a pretrained encoder to embed the names with: rejected by
+/// [`RunConfig::validate`] and, for configs built in code, by `Setup::open`.
+pub const NAMED_NEEDS_MINILM: &str = "data.features = \"objects_named\" needs model.size = \"minilm\" (the names are embedded with the pretrained encoder)";
 use me_model::DeviceKind;
 use me_sos::SosConfig;
 use serde::{Deserialize, Serialize};
@@ -268,11 +272,7 @@ impl RunConfig {
             }
         }
         if self.data.features == "objects_named" && self.model.size != "minilm" {
-            return Err(
-                "data.features = \"objects_named\" needs model.size = \"minilm\" (the names \
-                 are embedded with the pretrained encoder)"
-                    .into(),
-            );
+            return Err(NAMED_NEEDS_MINILM.into());
         }
         match (self.model.size.as_str(), &self.model.pretrained) {
             ("small", _) | ("minilm", Some(_)) => {}

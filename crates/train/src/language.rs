@@ -57,24 +57,24 @@ impl WordCache {
             return;
         };
         let mut cache = cache.borrow_mut();
-        let mut by_len: BTreeMap<usize, Vec<Vec<u32>>> = BTreeMap::new();
+        let mut by_len: BTreeMap<usize, Vec<&[u32]>> = BTreeMap::new();
         let mut queued = HashSet::new();
-        for t in tokens {
-            if !cache.contains_key(*t) && queued.insert(t.to_vec()) {
-                by_len.entry(t.len()).or_default().push(t.to_vec());
+        for &t in tokens {
+            if !cache.contains_key(t) && queued.insert(t) {
+                by_len.entry(t.len()).or_default().push(t);
             }
         }
         for (len, group) in by_len {
             for chunk in group.chunks(PREFILL_CHUNK) {
                 let one = TokenBatch {
-                    ids: chunk.to_vec(),
+                    ids: chunk.iter().map(|t| t.to_vec()).collect(),
                     len: len.max(1),
                 };
                 let (i, m) = one.tensors(device);
                 let out = host(agent.lang.forward(i, m));
                 let per = out.len() / chunk.len();
-                for (t, enc) in chunk.iter().zip(out.chunks_exact(per)) {
-                    cache.insert(t.clone(), enc.to_vec());
+                for (t, enc) in one.ids.into_iter().zip(out.chunks_exact(per)) {
+                    cache.insert(t, enc.to_vec());
                 }
             }
         }

@@ -2,7 +2,7 @@
 //! and its episodes, per-view features, the tokenizer, the agent's architecture, the Scene
 //! Object Spectrum of every viewpoint and the reference SOS of every category (Sec. 3.3).
 
-use crate::config::RunConfig;
+use crate::config::{RunConfig, NAMED_NEEDS_MINILM};
 use crate::error::{Result, TrainError};
 use crate::object_names::embed_object_names;
 use crate::spectra::{build_stats, node_spectra, object_vocab, NodeSpectra, SpectrumMaker};
@@ -142,13 +142,9 @@ impl Setup {
                 (FeatureSource::File(Arc::new(FeatureFile::open(&f)?)), None)
             }
             ("objects_named", _) => {
-                let p = pretrained.as_ref().ok_or_else(|| {
-                    TrainError::Invalid(
-                        "data.features = \"objects_named\" needs model.size = \"minilm\" \
-                         (the names are embedded with the pretrained encoder)"
-                            .into(),
-                    )
-                })?;
+                let p = pretrained
+                    .as_ref()
+                    .ok_or_else(|| TrainError::Invalid(NAMED_NEEDS_MINILM.into()))?;
                 phase("embedding object names");
                 let device = m.device.device(false);
                 let e = embed_object_names(
