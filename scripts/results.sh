@@ -20,6 +20,24 @@ mkdir -p "$OUT"
     --checkpoint checkpoints/published/reverie/agent.safetensors \
     --split val_seen,val_unseen --exploit all --out "$OUT/reverie"
 
+# The blindness check (docs/RESULTS.md "Blindness"): every view feature zeroed.
+for policy in none spectral; do
+    "$BIN" eval --config configs/r2r_dagger.toml --data-dir "$DATA" \
+        --checkpoint checkpoints/published/r2r/agent.safetensors \
+        --split val_unseen --exploit "$policy" --blind --out "$OUT/blind/r2r.$policy"
+done
+"$BIN" eval --config configs/reverie.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/reverie/agent.safetensors \
+    --split val_unseen --exploit spectral --blind --out "$OUT/blind/reverie"
+"$BIN" eval --config configs/r2r_objpos_dagger.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/experiments/r2r_objpos_dagger/agent.safetensors \
+    --split val_seen,val_unseen --exploit all --blind --out "$OUT/blind/r2r_objpos"
+"$BIN" eval --config checkpoints/experiments/r2r_objpos_envdrop/run-config.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/experiments/r2r_objpos_envdrop/agent.safetensors \
+    --split val_unseen,val_seen --exploit none --blind --out "$OUT/blind/r2r_objpos_envdrop"
+python3 scripts/diagnose/object_coverage.py "$DATA" "$OUT/object_coverage.md"
+python3 scripts/diagnose/view_scale.py checkpoints/published/r2r/agent.safetensors "$DATA"
+
 # Learning-free baselines of the same splits.
 for dataset in r2r reverie; do
     for split in val_seen val_unseen; do

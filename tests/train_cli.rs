@@ -169,7 +169,7 @@ fn run_ok(args: &[&str]) -> std::process::Output {
 #[test]
 fn resume_equals_uninterrupted() {
     let dir = tempfile::tempdir().unwrap();
-    // Dropout stays on (the default 0.1): burn's RNG is reseeded per iteration.
+    // Dropout stays on (the default 0.1): its masks are reseeded per iteration.
     let cfg = tiny_config(dir.path(), "");
     let a = dir.path().join("a");
     let b = dir.path().join("b");
@@ -207,6 +207,49 @@ fn resume_equals_uninterrupted() {
     let before = std::fs::read(b.join("metrics.jsonl")).unwrap();
     fails(&["train", "--config", &cfg, "--out", s(&b)], &["--resume"]);
     assert_eq!(before, std::fs::read(b.join("metrics.jsonl")).unwrap());
+}
+
+/// Data-parallel workers: with nothing random in the rollout (teacher forcing without
+/// detours, no dropout) two workers' summed objective and gradients equal one worker's; with
+/// sampling and dropout on, a two-worker run repeats exactly and resumes like an
+/// uninterrupted one.
+#[test]
+fn two_workers_sum_to_one_and_repeat_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = |w: usize| {
+        let d = dir.path().join(format!("fixed{w}"));
+        std::fs::create_dir_all(&d).unwrap();
+        let extra = format!("student_weight = 0.0\nml_weight = 1.0\ndetour = 0.0\nworkers = {w}");
+        let p = tiny_config(&d, &extra);
+        let text = std::fs::read_to_string(&p)
+            .unwrap()
+            .replace("iters = 4\n", "iters = 1\n")
+            .replace("pano_layers = 1\n", "pano_layers = 1\ndropout = 0.0\n");
+        std::fs::write(&p, text).unwrap();
+        let out = d.join("run");
+        run_ok(&["train", "--config", &p, "--out", s(&out)]);
+        log_without_time(&out)[0].clone()
+    };
+    let (one, two) = (first(1), first(2));
+    for k in ["total", "grad_norm"] {
+        let (a, b) = (one[k].as_f64().unwrap(), two[k].as_f64().unwrap());
+        assert!((a - b).abs() < 1e-4 * a.abs().max(1.0), "{k}: {a} vs {b}");
+    }
+    assert_eq!(one["moves"], two["moves"]);
+    let cfg = tiny_config(dir.path(), "workers = 2");
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    run_ok(&["train", "--config", &cfg, "--out", s(&a)]);
+    run_ok(&[
+        "train",
+        "--config",
+        &cfg,
+        "--out",
+        s(&b),
+        "--stop-after",
+        "3",
+    ]);
+    run_ok(&["train", "--config", &cfg, "--out", s(&b), "--resume"]);
+    assert_eq!(log_without_time(&a), log_without_time(&b));
 }
 
 #[test]

@@ -1,14 +1,14 @@
-//! `bench train`: training throughput (episodes and navigation steps per second) and peak RSS
-//! of a run config on ndarray and flex (ndarray is the named baseline: ratios are flex over
-//! ndarray, measured in the same run), then eval throughput on a split against the issue's
-//! 2-minute budget.
+//! `bench train`: training throughput (episodes and navigation steps per second), CPU
+//! utilisation (CPU time / wall time of the timed iterations) and peak RSS of a run config on
+//! ndarray and flex with one worker and with `--workers` (ndarray with one worker is the named
+//! baseline: ratios are over it, measured in the same run), then eval throughput on a split.
 
 use crate::run::{load_config, open_setup, ConfigArgs};
 use anyhow::Result;
 use me_model::DeviceKind;
 use me_train::evaluate::evaluate;
 use me_train::language::WordCache;
-use me_train::trainer::{train, NoHooks};
+use me_train::trainer::{train, TrainHooks};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -37,23 +37,62 @@ pub struct BenchTrainArgs {
     /// Episodes of the split to evaluate (0 = all).
     #[arg(long, default_value_t = 0)]
     pub eval_episodes: usize,
+    /// Data-parallel workers timed besides one (default: the config's `train.workers`, else 2).
+    #[arg(long)]
+    pub workers: Option<usize>,
 }
 
 struct Throughput {
     episodes_per_s: f64,
     moves_per_s: f64,
     s_per_iter: f64,
+    /// CPU time / wall time over the timed iterations.
+    cpu: f64,
 }
 
-fn time_training(setup: &mut me_train::setup::Setup, iters: usize) -> Result<Throughput> {
+/// User + system CPU seconds of this process so far (Linux `/proc/self/stat`, 100 Hz ticks).
+pub fn cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            // Fields after the parenthesised command name; utime and stime are 14 and 15.
+            let rest = s.rsplit_once(')')?.1;
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+        })
+        .unwrap_or(f64::NAN)
+}
+
+/// Wall and CPU clocks at the end of every iteration.
+#[derive(Default)]
+struct Clocks(std::sync::Mutex<Vec<(Instant, f64)>>);
+
+impl TrainHooks for Clocks {
+    fn iteration(&self, _log: &serde_json::Value) {
+        if let Ok(mut c) = self.0.lock() {
+            c.push((Instant::now(), cpu_seconds()));
+        }
+    }
+}
+
+fn time_training(
+    setup: &mut me_train::setup::Setup,
+    iters: usize,
+    workers: usize,
+) -> Result<Throughput> {
     let dir = tempfile_dir()?;
     let t = &mut setup.config.train;
     t.out = dir.clone();
     t.iters = iters + 1;
     t.a2c_iters = 0;
+    t.workers = workers;
     t.checkpoint_every = usize::MAX / 2;
     setup.config.data.val_splits.clear();
-    train(setup, false, None, &NoHooks)?;
+    let clocks = Clocks::default();
+    train(setup, false, None, &clocks)?;
+    let c = clocks.0.into_inner().unwrap_or_default();
+    let (first, last) = (c[0], c[c.len() - 1]);
+    let cpu = (last.1 - first.1) / last.0.duration_since(first.0).as_secs_f64();
     let text = std::fs::read_to_string(dir.join("metrics.jsonl"))?;
     let rows: Vec<serde_json::Value> = text
         .lines()
@@ -69,6 +108,7 @@ fn time_training(setup: &mut me_train::setup::Setup, iters: usize) -> Result<Thr
         episodes_per_s: episodes / secs,
         moves_per_s: moves / secs,
         s_per_iter: secs / rows.len().max(1) as f64,
+        cpu,
     })
 }
 
@@ -89,23 +129,31 @@ pub fn run(a: BenchTrainArgs) -> Result<ExitCode> {
         setup.config.train.max_steps,
         rayon::current_num_threads()
     );
-    let mut results = Vec::new();
+    let many = a
+        .workers
+        .unwrap_or(if setup.config.train.workers > 1 {
+            setup.config.train.workers
+        } else {
+            2
+        })
+        .max(1);
+    let mut baseline = None;
     for kind in [DeviceKind::Ndarray, DeviceKind::Flex] {
-        setup.config.model.device = kind;
-        let r = time_training(&mut setup, a.iters)?;
-        println!(
-            "train {kind:?}: {:.2} s/iteration, {:.2} rollout episodes/s, {:.1} navigation steps/s, peak RSS so far {:.0} MB",
-            r.s_per_iter,
-            r.episodes_per_s,
-            r.moves_per_s,
-            peak_rss_mb()
-        );
-        results.push(r);
+        for workers in if many > 1 { vec![1, many] } else { vec![1] } {
+            setup.config.model.device = kind;
+            let r = time_training(&mut setup, a.iters, workers)?;
+            let base = *baseline.get_or_insert(r.moves_per_s);
+            println!(
+                "train {kind:?} x{workers} worker(s): {:.2} s/iteration, {:.2} rollout episodes/s, {:.1} navigation steps/s = {:.2}x ndarray x1 (baseline), CPU {:.2} cores, peak RSS so far {:.0} MB",
+                r.s_per_iter,
+                r.episodes_per_s,
+                r.moves_per_s,
+                r.moves_per_s / base,
+                r.cpu,
+                peak_rss_mb()
+            );
+        }
     }
-    println!(
-        "flex / ndarray (baseline): {:.2}x episodes/s",
-        results[1].episodes_per_s / results[0].episodes_per_s
-    );
     let all = setup.episodes(&a.split)?;
     let full = all.len();
     let eps = me_train::evaluate::eval_subset(all, a.eval_episodes);

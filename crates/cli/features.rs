@@ -1,12 +1,16 @@
-//! `features sos`: Scene Object Spectra of every annotated viewpoint, or of one.
+//! `features sos`: Scene Object Spectra of every annotated viewpoint, or of one; `features
+//! views`: the per-view `objects` / `objpos` features of every viewpoint as a feature file
+//! that `data.features = "file"` reads.
 
 use crate::score::open;
 use crate::DataArgs;
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Subcommand;
 use me_env::categories::MPCAT40;
-use me_env::features::write_tensor_file;
+use me_env::features::{object_view_features, write_tensor_file, OBJECT_FEATURE_DIM};
+use me_env::geometry::VIEWS;
 use me_env::io::write_atomic;
+use me_env::scene_objects::{dense_annotations, ObjposConfig};
 use me_env::source::Loaded;
 use me_sos::{BoxSource, SosConfig, SosExtractor, SosStats};
 use me_train::spectra::{build_stats, SpectrumMaker};
@@ -100,6 +104,98 @@ pub enum FeaturesCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Per-view features [36, 80] of every viewpoint (one float32 tensor per
+    /// "{scan}_{viewpoint}", the settings in the metadata), for `data.features = "file"`:
+    /// `objects` from the BBox boxes, or `objpos`, the dense objects of objpos.json in sight
+    /// (me_env::scene_objects). Training then reads the file instead of placing the objects.
+    Views {
+        #[command(flatten)]
+        data: DataArgs,
+        /// objects or objpos.
+        #[arg(long, default_value = "objpos")]
+        source: String,
+        #[command(flatten)]
+        objpos: ObjposArgs,
+        /// Output safetensors file.
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+    },
+}
+
+/// The `[data.objpos]` knobs as flags.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ObjposArgs {
+    /// Objects farther than this many metres are not seen.
+    #[arg(long, default_value_t = ObjposConfig::default().radius)]
+    pub radius: f64,
+    /// See through walls (no graph occlusion test).
+    #[arg(long)]
+    pub no_occlusion: bool,
+    /// Occlusion test: the walk to the object's nearest viewpoint is at most DETOUR x the
+    /// straight line + SLACK metres.
+    #[arg(long, default_value_t = ObjposConfig::default().detour)]
+    pub detour: f64,
+    #[arg(long, default_value_t = ObjposConfig::default().slack)]
+    pub slack: f64,
+}
+
+impl ObjposArgs {
+    pub fn config(&self) -> Result<ObjposConfig> {
+        let c = ObjposConfig {
+            radius: self.radius,
+            occlusion: !self.no_occlusion,
+            detour: self.detour,
+            slack: self.slack,
+        };
+        c.validate().map_err(|e| anyhow!(e))?;
+        Ok(c)
+    }
+}
+
+/// `features views`: every viewpoint's `[36, 80]` features into one file.
+fn write_views(data: &DataArgs, source: &str, objpos: &ObjposArgs, out: &Path) -> Result<()> {
+    let loaded = open(data, true)?;
+    let world = &loaded.world;
+    let (annotations, settings) = match source {
+        "objects" => (world.annotations.clone(), "{}".to_string()),
+        "objpos" => {
+            if world.annotations.objpos.is_empty() {
+                bail!("no reverie/objpos.json here: the objpos source needs it");
+            }
+            let c = objpos.config()?;
+            let pb = crate::spinner("placing the objpos objects in sight of every viewpoint");
+            let a = dense_annotations(world, &c);
+            pb.finish_and_clear();
+            (std::sync::Arc::new(a), serde_json::to_string(&c)?)
+        }
+        other => bail!("--source {other}: use objects or objpos"),
+    };
+    let mut features = Vec::new();
+    for (scan, g) in &world.graphs {
+        for v in &g.viewpoints {
+            let f = object_view_features(annotations.objects(scan, &v.id));
+            features.push((format!("{scan}_{}", v.id), f));
+        }
+    }
+    let seen = features
+        .iter()
+        .filter(|f| f.1.iter().any(|&x| x > 0.0))
+        .count();
+    let tensors: Vec<(String, [usize; 2], &[f32])> = features
+        .iter()
+        .map(|(k, f)| (k.clone(), [VIEWS, OBJECT_FEATURE_DIM], f.as_slice()))
+        .collect();
+    let mut meta = HashMap::new();
+    meta.insert("features".into(), source.to_string());
+    meta.insert("objpos_config".into(), settings);
+    meta.insert("source".into(), loaded.describe());
+    write_tensor_file(out, &tensors, Some(meta))?;
+    println!(
+        "wrote {source} features [{VIEWS}, {OBJECT_FEATURE_DIM}] of {} viewpoints ({seen} see an object) to {}",
+        features.len(),
+        out.display()
+    );
+    Ok(())
 }
 
 pub fn row_names(config: &SosConfig) -> Vec<&'static str> {
@@ -111,15 +207,26 @@ fn stats_path(out: &Path) -> PathBuf {
 }
 
 pub fn run(cmd: FeaturesCommand) -> Result<ExitCode> {
-    let FeaturesCommand::Sos {
-        data,
-        sos,
-        scans,
-        out,
-        scan,
-        viewpoint,
-        json,
-    } = cmd;
+    let (data, sos, scans, out, scan, viewpoint, json) = match cmd {
+        FeaturesCommand::Views {
+            data,
+            source,
+            objpos,
+            out,
+        } => {
+            write_views(&data, &source, &objpos, &out)?;
+            return Ok(ExitCode::SUCCESS);
+        }
+        FeaturesCommand::Sos {
+            data,
+            sos,
+            scans,
+            out,
+            scan,
+            viewpoint,
+            json,
+        } => (data, sos, scans, out, scan, viewpoint, json),
+    };
     let config = sos.config(&sos.boxes)?;
     let loaded = open(&data, true)?;
     let world = &loaded.world;

@@ -6,6 +6,7 @@ mod bench_model;
 mod bench_sos;
 mod bench_train;
 mod data;
+mod eval;
 mod features;
 mod pictures;
 mod run;
@@ -55,7 +56,7 @@ enum Command {
     /// Evaluate a checkpoint on splits with an exploitation policy (or `--exploit all`, the
     /// paper's Table 3). Writes metrics JSON, leaderboard predictions, per-episode trajectories
     /// (mode, P_explore, progress, local goals with scores) and eval.md; prints the table.
-    Eval(run::EvalArgs),
+    Eval(eval::EvalArgs),
     /// Export a run checkpoint as safetensors (PyTorch conventions, config in the metadata).
     Export(run::ExportArgs),
     /// Draw one evaluated episode's topological map (visited / observed nodes, trajectory,
@@ -104,7 +105,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Data { command } => data::run(command),
         Command::Train(a) => run::train_cmd(a),
-        Command::Eval(a) => run::eval_cmd(a),
+        Command::Eval(a) => eval::eval_cmd(a),
         Command::Export(a) => run::export_cmd(a),
         Command::Viz(a) => pictures::viz(a),
         Command::Plot(a) => pictures::plot(a),

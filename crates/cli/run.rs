@@ -1,16 +1,11 @@
-//! `train`, `eval` and `export`: the product's main job (issue 4).
+//! `train` and `export` (`eval` is in `eval.rs`): the product's main job.
 
-use crate::table;
 use anyhow::{anyhow, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use me_env::io::write_atomic;
 use me_train::config::RunConfig;
-use me_train::evaluate::evaluate;
-use me_train::exploit::ExploitPolicy;
-use me_train::language::WordCache;
 use me_train::setup::Setup;
-use me_train::trainer::{load_agent, train, TrainHooks};
-use serde_json::{json, Value};
+use me_train::trainer::{train, TrainHooks};
+use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -49,31 +44,6 @@ pub struct TrainArgs {
     /// continues the same schedule).
     #[arg(long, value_name = "N")]
     pub stop_after: Option<usize>,
-}
-
-#[derive(clap::Args, Debug)]
-pub struct EvalArgs {
-    #[command(flatten)]
-    pub config: ConfigArgs,
-    /// Weights: a run's `.bpk` (iter-*.bpk, best.bpk) or an exported `.safetensors`.
-    #[arg(long, value_name = "FILE")]
-    pub checkpoint: PathBuf,
-    /// Comma-separated splits.
-    #[arg(long, default_value = "val_seen,val_unseen")]
-    pub split: String,
-    /// Exploitation policy: none, homing, jump, random, spatial, spectral, oracle, or `all`
-    /// (the paper's Table 3 layout). Default: the config's `train.exploit`.
-    #[arg(long)]
-    pub exploit: Option<String>,
-    /// Output folder (default: `eval/` beside the checkpoint).
-    #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
-    /// Print the metrics JSON instead of the table.
-    #[arg(long)]
-    pub json: bool,
-    /// Evaluate only this many episodes per split, evenly spread (quick checks; 0 = all).
-    #[arg(long, default_value_t = 0)]
-    pub limit: usize,
 }
 
 #[derive(clap::Args, Debug)]
@@ -189,162 +159,6 @@ pub fn train_cmd(a: TrainArgs) -> Result<ExitCode> {
         crate::score::print_summary(v["split"].as_str().unwrap_or(""), &s, false)?;
     }
     Ok(ExitCode::SUCCESS)
-}
-
-const TABLE3: [ExploitPolicy; 7] = [
-    ExploitPolicy::Oracle,
-    ExploitPolicy::Random,
-    ExploitPolicy::Homing,
-    ExploitPolicy::Spatial,
-    ExploitPolicy::Spectral,
-    ExploitPolicy::None,
-    ExploitPolicy::Jump,
-];
-
-fn policy_name(p: ExploitPolicy) -> String {
-    serde_json::to_value(p)
-        .ok()
-        .and_then(|v| v.as_str().map(String::from))
-        .unwrap_or_default()
-}
-
-pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
-    let c = load_config(&a.config)?;
-    let policies: Vec<ExploitPolicy> = match a.exploit.as_deref() {
-        None => vec![c.train.exploit],
-        Some("all") => TABLE3.to_vec(),
-        Some(p) => vec![serde_json::from_value(json!(p)).map_err(|_| {
-            anyhow!(
-                "--exploit {p}: use none, homing, jump, random, spatial, spectral, oracle or all"
-            )
-        })?],
-    };
-    if !a.checkpoint.is_file() {
-        return Err(anyhow!("{}: no such checkpoint", a.checkpoint.display()));
-    }
-    let setup = open_setup(c)?;
-    let device = setup.config.model.device.device(false);
-    let agent = load_agent(&setup, &device, &a.checkpoint)
-        .with_context(|| format!("loading {}", a.checkpoint.display()))?;
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| a.checkpoint.parent().unwrap_or(Path::new(".")).join("eval"));
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let splits: Vec<&str> = a.split.split(',').map(str::trim).collect();
-    let mut all = Vec::new();
-    // The agent is fixed: each instruction is encoded once for every split and policy.
-    let language = WordCache::frozen();
-    for split in &splits {
-        let eps = me_train::evaluate::eval_subset(setup.episodes(split)?, a.limit);
-        let infos = setup.prepare(&eps)?;
-        for &p in &policies {
-            let name = policy_name(p);
-            let pb = ProgressBar::new(eps.len() as u64);
-            pb.set_style(
-                ProgressStyle::with_template("{bar:30} {pos}/{len} episodes [{eta}] {msg}")
-                    .unwrap(),
-            );
-            pb.set_message(format!("{split} {name}"));
-            let t0 = std::time::Instant::now();
-            let r = evaluate(
-                &setup,
-                &agent,
-                &language,
-                &device,
-                &eps,
-                &infos,
-                p,
-                setup.config.train.eval_batch,
-                setup.config.seed,
-                &|n| pb.inc(n as u64),
-            )?;
-            pb.finish_and_clear();
-            let secs = t0.elapsed().as_secs_f64();
-            let file = |ext: &str| out.join(format!("{split}.{name}.{ext}"));
-            let preds = serde_json::to_string(&r.predictions)?;
-            write_atomic(&file("predictions.json"), preds.as_bytes())?;
-            let lines: String = r
-                .records
-                .iter()
-                .map(|x| serde_json::to_string(x).map(|s| s + "\n"))
-                .collect::<Result<_, _>>()?;
-            write_atomic(&file("episodes.jsonl"), lines.as_bytes())?;
-            let metrics = r.scored.as_ref().map(|(s, _)| s);
-            let entry = json!({
-                "split": split, "exploit": name, "episodes": eps.len(),
-                "seconds": secs, "metrics": metrics,
-                "checkpoint": a.checkpoint.display().to_string(),
-            });
-            write_atomic(
-                &file("metrics.json"),
-                serde_json::to_string_pretty(&entry)?.as_bytes(),
-            )?;
-            all.push(entry);
-        }
-    }
-    let md = eval_table(&all, setup.dataset == me_env::Dataset::Reverie);
-    write_atomic(&out.join("eval.md"), md.as_bytes())?;
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&all)?);
-    } else {
-        print!("{md}");
-        eprintln!(
-            "wrote predictions, episodes and metrics to {}",
-            out.display()
-        );
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
-/// Table 3's layout: one row per policy, the metric columns of each split side by side.
-fn eval_table(all: &[Value], reverie: bool) -> String {
-    let cols: &[&str] = if reverie {
-        &["sr", "spl", "rgs", "rgspl", "osr", "tl"]
-    } else {
-        &["sr", "spl", "osr", "tl", "ne"]
-    };
-    let mut splits: Vec<&str> = Vec::new();
-    let mut policies: Vec<&str> = Vec::new();
-    for e in all {
-        let s = e["split"].as_str().unwrap_or("");
-        let p = e["exploit"].as_str().unwrap_or("");
-        if !splits.contains(&s) {
-            splits.push(s);
-        }
-        if !policies.contains(&p) {
-            policies.push(p);
-        }
-    }
-    let mut header = vec!["exploit".to_string()];
-    for s in &splits {
-        header.extend(cols.iter().map(|c| format!("{s} {}", c.to_uppercase())));
-    }
-    header.push("episodes/s".into());
-    let rows: Vec<Vec<String>> = policies
-        .iter()
-        .map(|p| {
-            let mut row = vec![p.to_string()];
-            let (mut n, mut secs) = (0.0, 0.0);
-            for s in &splits {
-                let e = all.iter().find(|e| e["split"] == *s && e["exploit"] == *p);
-                for c in cols {
-                    row.push(
-                        e.and_then(|e| e["metrics"][c].as_f64())
-                            .map_or("-".into(), table::num),
-                    );
-                }
-                if let Some(e) = e {
-                    n += e["episodes"].as_f64().unwrap_or(0.0);
-                    secs += e["seconds"].as_f64().unwrap_or(0.0);
-                }
-            }
-            row.push(format!("{:.1}", n / secs.max(1e-9)));
-            row
-        })
-        .collect();
-    let h: Vec<&str> = header.iter().map(String::as_str).collect();
-    table::render(&h, &rows)
 }
 
 pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {

@@ -95,6 +95,11 @@ impl BatchEnv {
         self.states.len()
     }
 
+    /// Width `D` of the per-view features.
+    pub fn feature_dim(&self) -> usize {
+        self.features.dim()
+    }
+
     pub fn is_empty(&self) -> bool {
         self.states.is_empty()
     }

@@ -136,12 +136,17 @@ impl FeatureFile {
     }
 }
 
-/// Where per-view features come from (config `features = "objects" | "objects_named" | "file"`).
+/// Where per-view features come from (config `features = "objects" | "objects_named" |
+/// "objpos" | "objpos_named" | "file"`; the `objpos` ones are `Objects` / `NamedObjects` over
+/// [`crate::scene_objects::dense_annotations`]).
 #[derive(Debug, Clone)]
 pub enum FeatureSource {
     Objects(Arc<Annotations>),
     NamedObjects(Arc<Annotations>, Arc<NameEmbeddings>),
     File(Arc<FeatureFile>),
+    /// Zeros of width `D` everywhere: the blindness check (`eval --blind`) cuts the visual
+    /// pathway without changing the network.
+    Zeros(usize),
 }
 
 impl FeatureSource {
@@ -151,6 +156,7 @@ impl FeatureSource {
             FeatureSource::Objects(_) => OBJECT_FEATURE_DIM,
             FeatureSource::NamedObjects(_, e) => OBJECT_FEATURE_DIM + e.dim(),
             FeatureSource::File(f) => f.dim(),
+            FeatureSource::Zeros(d) => *d,
         }
     }
 
@@ -160,6 +166,7 @@ impl FeatureSource {
             FeatureSource::Objects(a) => Ok(object_view_features(a.objects(scan, vp))),
             FeatureSource::NamedObjects(a, e) => Ok(e.view_features(a.objects(scan, vp))),
             FeatureSource::File(f) => f.get(scan, vp),
+            FeatureSource::Zeros(d) => Ok(vec![0.0; VIEWS * d]),
         }
     }
 }

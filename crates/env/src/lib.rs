@@ -2,7 +2,8 @@
 //!
 //! Matterport3D navigation graphs ([`graph`], [`paths`]) in the simulator's conventions
 //! ([`geometry`]), R2R / REVERIE / SOON episodes ([`datasets`]), REVERIE object annotations
-//! ([`objects`], [`categories`]), per-view features ([`features`]), a batched environment
+//! ([`objects`], [`categories`]), dense objects from `objpos.json` ([`scene_objects`]),
+//! per-view features ([`features`]), a batched environment
 //! ([`batch`]), the built-in synthetic world ([`synth`]), the standard metrics ([`metrics`],
 //! [`score`]), data validation ([`check`]), learning-free baselines ([`baselines`]) and small
 //! hand-checkable graphs for tests ([`fixtures`]).
@@ -23,6 +24,7 @@ pub mod metrics;
 pub mod names;
 pub mod objects;
 pub mod paths;
+pub mod scene_objects;
 pub mod score;
 pub mod source;
 pub mod synth;

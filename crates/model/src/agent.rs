@@ -47,6 +47,10 @@ pub struct AgentConfig {
     /// and geometry only).
     #[config(default = "None")]
     pub object_name_dim: Option<usize>,
+    /// LayerNorm on the projected view features ([`PanoEncoderConfig::view_norm`]); `None` =
+    /// off (an `Option` so weights files written before the field existed still load).
+    #[config(default = "None")]
+    pub view_norm: Option<bool>,
 }
 
 impl AgentConfig {
@@ -93,6 +97,7 @@ impl AgentConfig {
                 .with_heads(heads)
                 .with_dropout(self.dropout)
                 .with_activation(activation)
+                .with_view_norm(self.view_norm.unwrap_or(false))
                 .init(device),
             nodes: NodeEmbeddingConfig::new(d)
                 .with_max_steps(self.max_steps)

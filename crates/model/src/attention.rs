@@ -82,9 +82,7 @@ impl Attention {
             scores = scores + bias;
         }
         let probs = softmax(scores, 3);
-        let out = self
-            .dropout
-            .forward(probs.clone())
+        let out = crate::dropout::dropout(&self.dropout, probs.clone())
             .matmul(v)
             .swap_dims(1, 2)
             .reshape([b, n, d]);

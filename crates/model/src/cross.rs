@@ -101,12 +101,14 @@ impl CrossModalLayer {
         let (c, cross_attn) =
             self.cross
                 .forward(nodes.clone(), words.clone(), Some(key_mask_bias(word_mask)));
-        let x = self.cross_norm.forward(nodes + self.dropout.forward(c));
+        let x = self
+            .cross_norm
+            .forward(nodes + crate::dropout::dropout(&self.dropout, c));
         let node_bias = key_mask_bias(node_mask);
         let words = match (&self.lang_cross, &self.lang_norm) {
             (Some(att), Some(norm)) => {
                 let (w, _) = att.forward(words.clone(), x.clone(), Some(node_bias.clone()));
-                norm.forward(words + self.dropout.forward(w))
+                norm.forward(words + crate::dropout::dropout(&self.dropout, w))
             }
             _ => words,
         };
@@ -115,7 +117,9 @@ impl CrossModalLayer {
         let (s, _) = self
             .self_attn
             .forward(x.clone(), x.clone(), Some(graph + node_bias));
-        let x = self.self_norm.forward(x + self.dropout.forward(s));
+        let x = self
+            .self_norm
+            .forward(x + crate::dropout::dropout(&self.dropout, s));
         let nodes = feed_forward(
             x,
             &self.ffn_in,

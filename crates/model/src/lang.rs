@@ -163,7 +163,7 @@ impl BertEncoder {
             .narrow(0, 0, 1)
             .reshape([1, 1, d]);
         let mut x = self.norm.forward(self.word.forward(ids) + pos + typ);
-        x = self.dropout.forward(x);
+        x = crate::dropout::dropout(&self.dropout, x);
         let bias = key_mask_bias(mask);
         for layer in &self.layers {
             x = layer.forward(x, Some(bias.clone())).0;

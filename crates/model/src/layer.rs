@@ -86,7 +86,7 @@ pub fn feed_forward(
     activation: Activation,
 ) -> Tensor<3> {
     let y = ffn_out.forward(activation.forward(ffn_in.forward(x.clone())));
-    norm.forward(x + dropout.forward(y))
+    norm.forward(x + crate::dropout::dropout(dropout, y))
 }
 
 impl EncoderLayer {
@@ -94,7 +94,9 @@ impl EncoderLayer {
     /// Returns `[B, N, D]` and the attention probabilities `[B, h, N, N]`.
     pub fn forward(&self, x: Tensor<3>, bias: Option<Tensor<4>>) -> (Tensor<3>, Tensor<4>) {
         let (a, probs) = self.attn.forward(x.clone(), x.clone(), bias);
-        let x = self.attn_norm.forward(x + self.dropout.forward(a));
+        let x = self
+            .attn_norm
+            .forward(x + crate::dropout::dropout(&self.dropout, a));
         let x = feed_forward(
             x,
             &self.ffn_in,

@@ -5,7 +5,8 @@
 //! - [`pano`]: panorama encoder over the 36 views; [`node`]: node tokens of the map.
 //! - [`cross`]: LXMERT-style cross-modal layer with the graph-distance bias.
 //! - [`heads`]: exploration policy, mode selector, progress monitor, object grounding, critic.
-//! - [`agent`]: the whole step network and its config; [`io`]: safetensors export / import.
+//! - [`agent`]: the whole step network and its config; [`io`]: safetensors export / import;
+//!   [`dropout`]: per-thread dropout masks (reproducible data-parallel workers).
 //!
 //! Shapes are written `[B, N, D]`: batch, tokens, hidden width.
 
@@ -13,6 +14,7 @@ pub mod agent;
 pub mod attention;
 pub mod cross;
 pub mod device;
+pub mod dropout;
 pub mod error;
 pub mod fixtures;
 pub mod heads;

@@ -24,11 +24,19 @@ pub struct PanoEncoderConfig {
     pub dropout: f64,
     #[config(default = "Activation::Gelu")]
     pub activation: Activation,
+    /// LayerNorm the projected view features before the other terms join them (DUET's
+    /// `img_layer_norm`): sparse object histograms would otherwise enter each view token at a
+    /// few per cent of the angle and navigability terms' scale (measured on the first
+    /// published R2R agent: a median 2.3 %, docs/RESULTS.md "Blindness").
+    #[config(default = false)]
+    pub view_norm: bool,
 }
 
 #[derive(Module, Debug)]
 pub struct PanoEncoder {
     pub view: Linear,
+    /// With [`PanoEncoderConfig::view_norm`].
+    pub view_norm: Option<LayerNorm>,
     pub angle: Linear,
     pub nav_type: Embedding,
     pub norm: LayerNorm,
@@ -42,6 +50,9 @@ impl PanoEncoderConfig {
             .with_activation(self.activation);
         PanoEncoder {
             view: LinearConfig::new(self.view_dim, self.hidden).init(device),
+            view_norm: self
+                .view_norm
+                .then(|| LayerNormConfig::new(self.hidden).init(device)),
             angle: LinearConfig::new(ANGLE_DIM, self.hidden).init(device),
             nav_type: EmbeddingConfig::new(NAV_TYPES, self.hidden).init(device),
             norm: LayerNormConfig::new(self.hidden).init(device),
@@ -54,9 +65,13 @@ impl PanoEncoder {
     /// `views`: `[B, 36, F]`; `angles`: `[B, 36, 4]`; `nav`: `[B, 36]` navigability types.
     /// Returns per-view embeddings `[B, 36, D]`.
     pub fn forward(&self, views: Tensor<3>, angles: Tensor<3>, nav: Tensor<2, Int>) -> Tensor<3> {
-        let mut x = self.norm.forward(
-            self.view.forward(views) + self.angle.forward(angles) + self.nav_type.forward(nav),
-        );
+        let mut v = self.view.forward(views);
+        if let Some(n) = &self.view_norm {
+            v = n.forward(v);
+        }
+        let mut x = self
+            .norm
+            .forward(v + self.angle.forward(angles) + self.nav_type.forward(nav));
         for layer in &self.layers {
             x = layer.forward(x, None).0;
         }

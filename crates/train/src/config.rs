@@ -3,12 +3,13 @@
 //! the defaults' sources where it has them.
 
 use crate::exploit::ExploitPolicy;
+use me_env::scene_objects::ObjposConfig;
 use me_env::synth::SynthConfig;
 use me_model::layer::Activation;
 
 /// `objects_named` without a pretrained encoder to embed the names with: rejected by
 /// [`RunConfig::validate`] and, for configs built in code, by `Setup::open`.
-pub const NAMED_NEEDS_MINILM: &str = "data.features = \"objects_named\" needs model.size = \"minilm\" (the names are embedded with the pretrained encoder)";
+pub const NAMED_NEEDS_MINILM: &str = "data.features = \"objects_named\" (or \"objpos_named\") needs model.size = \"minilm\" (the names are embedded with the pretrained encoder)";
 use me_model::DeviceKind;
 use me_sos::SosConfig;
 use serde::{Deserialize, Serialize};
@@ -40,8 +41,11 @@ pub struct DataConfig {
     /// Per-view features: `objects` (from the REVERIE boxes), `objects_named` (the same plus
     /// each view's mean object-name embedding from the pretrained encoder; the grounding head
     /// then reads the names too) or `file` (`feature_file`).
+    /// `objpos` and `objpos_named`: as `objects` and `objects_named`, over the dense objects
+    /// of `objpos.json` in sight of each viewpoint (section `objpos`, `me_env::scene_objects`).
     pub features: String,
     pub feature_file: Option<PathBuf>,
+    pub objpos: ObjposConfig,
     pub synth: SynthConfig,
 }
 
@@ -65,6 +69,8 @@ pub struct ModelConfig {
     pub cross_layers: usize,
     pub pano_layers: usize,
     pub max_words: usize,
+    /// Dropout of the layers trained from scratch (the `small` language encoder's too; MiniLM
+    /// keeps its own `hidden_dropout_prob`, and a frozen encoder runs without any).
     pub dropout: f64,
     /// Keep the language encoder's weights fixed (the pretrained MiniLM): much cheaper
     /// backward and optimiser steps.
@@ -78,6 +84,10 @@ pub struct ModelConfig {
     /// `small` language encoder): `gelu` (BERT's) or `relu` (far cheaper on CPU). MiniLM keeps
     /// its own GELU.
     pub activation: Activation,
+    /// A LayerNorm on the projected view features before the angle and navigability terms
+    /// join them (as DUET's `img_layer_norm`): the sparse object histograms then enter each
+    /// view token at the scale of the other terms instead of a few per cent of it.
+    pub view_norm: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -95,6 +105,10 @@ pub struct LossWeights {
 pub struct TrainConfig {
     pub iters: usize,
     pub batch_size: usize,
+    /// Data-parallel worker threads per iteration (the batch is split between them, the
+    /// gradients summed): 2 uses both cores of a 2-core machine. A run repeats exactly for
+    /// the same `seed` and `workers`.
+    pub workers: usize,
     pub lr: f64,
     pub warmup_iters: usize,
     pub weight_decay: f64,
@@ -127,6 +141,9 @@ pub struct TrainConfig {
     /// Teacher rollouts leave the ground-truth path at a step with this probability
     /// (mode-selector demonstrations).
     pub detour: f64,
+    /// Environmental dropout of the view-feature channels in training rollouts (per episode,
+    /// the same channels in every view; 0 = off). See `RolloutOptions::feature_dropout`.
+    pub feature_dropout: f64,
     /// Weights to start from (`.bpk` of a run or exported `.safetensors`), e.g. the DAgger
     /// checkpoint that A2C finetunes.
     pub init: Option<PathBuf>,
@@ -151,6 +168,7 @@ impl Default for DataConfig {
             val_splits: vec!["val_seen".into(), "val_unseen".into()],
             features: "objects".into(),
             feature_file: None,
+            objpos: ObjposConfig::default(),
             synth: SynthConfig::default(),
         }
     }
@@ -174,6 +192,7 @@ impl Default for ModelConfig {
             map_hidden: 0,
             map_heads: 0,
             activation: Activation::Gelu,
+            view_norm: false,
         }
     }
 }
@@ -195,6 +214,7 @@ impl Default for TrainConfig {
         TrainConfig {
             iters: 1000,
             batch_size: 8,
+            workers: 1,
             lr: 1e-4,
             warmup_iters: 100,
             weight_decay: 0.01,
@@ -211,6 +231,7 @@ impl Default for TrainConfig {
             entropy: 0.01,
             exploit: ExploitPolicy::Spectral,
             detour: 0.2,
+            feature_dropout: 0.0,
             init: None,
             checkpoint_every: 200,
             eval_episodes: 0,
@@ -263,15 +284,13 @@ impl RunConfig {
             ));
         }
         match (self.data.features.as_str(), &self.data.feature_file) {
-            ("objects" | "objects_named", _) | ("file", Some(_)) => {}
+            ("objects" | "objects_named" | "objpos" | "objpos_named", _) | ("file", Some(_)) => {}
             ("file", None) => return Err("data.features = \"file\" needs data.feature_file".into()),
-            (f, _) => {
-                return Err(format!(
-                    "data.features = {f:?}: use objects, objects_named or file"
-                ))
-            }
+            (f, _) => return Err(format!(
+                "data.features = {f:?}: use objects, objects_named, objpos, objpos_named or file"
+            )),
         }
-        if self.data.features == "objects_named" && self.model.size != "minilm" {
+        if self.data.features.ends_with("_named") && self.model.size != "minilm" {
             return Err(NAMED_NEEDS_MINILM.into());
         }
         match (self.model.size.as_str(), &self.model.pretrained) {
@@ -296,9 +315,10 @@ impl RunConfig {
             ));
         }
         let t = &self.train;
-        if t.batch_size == 0 || t.max_steps == 0 || t.eval_batch == 0 {
+        if t.batch_size == 0 || t.max_steps == 0 || t.eval_batch == 0 || t.workers == 0 {
             return Err(
-                "train.batch_size, train.eval_batch and train.max_steps must be > 0".into(),
+                "train.batch_size, train.eval_batch, train.max_steps and train.workers must be > 0"
+                    .into(),
             );
         }
         if t.checkpoint_every == 0 {
@@ -307,12 +327,19 @@ impl RunConfig {
         if !(0.0..=1.0).contains(&t.detour) {
             return Err(format!("train.detour = {} must lie in [0, 1]", t.detour));
         }
+        if !(0.0..1.0).contains(&t.feature_dropout) {
+            return Err(format!(
+                "train.feature_dropout = {} must lie in [0, 1)",
+                t.feature_dropout
+            ));
+        }
         if !(t.lr > 0.0 && t.lr.is_finite()) {
             return Err(format!("train.lr = {} must be a positive number", t.lr));
         }
         if !(0.0..=1.0).contains(&t.ml_weight) || !(0.0..=1.0).contains(&t.gamma) {
             return Err("train.ml_weight and train.gamma must lie in [0, 1]".into());
         }
+        self.data.objpos.validate()?;
         self.sos.validate()
     }
 }

@@ -7,6 +7,7 @@ use crate::language::WordCache;
 use crate::record::EpisodeRecord;
 use crate::rollout::{rollout, Drive, RolloutOptions};
 use crate::setup::{EpisodeInfo, Setup};
+use crate::trainer::derived_seed;
 use burn::prelude::*;
 use me_env::batch::BatchEnv;
 use me_env::score::{score_split, EpisodeScore, Prediction, Summary};
@@ -15,6 +16,8 @@ use me_model::Agent;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 pub struct EvalOutput {
     pub predictions: Vec<Prediction>,
@@ -26,7 +29,8 @@ pub struct EvalOutput {
 /// Runs `agent` (in validation mode) over `episodes` in batches of `batch`; `tick(n)` after
 /// every batch of `n` episodes; `language` caches the instruction encodings (the agent does
 /// not change during an evaluation, so [`WordCache::frozen`] is always right here). The
-/// `random` policy draws from `seed`.
+/// `random` policy draws from `seed` (batch `k > 0` from a seed derived from it). The batches
+/// run on `train.workers` threads.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     setup: &Setup,
@@ -38,7 +42,7 @@ pub fn evaluate(
     policy: ExploitPolicy,
     batch: usize,
     seed: u64,
-    tick: &dyn Fn(usize),
+    tick: &(dyn Fn(usize) + Sync),
 ) -> Result<EvalOutput> {
     let opts = RolloutOptions {
         drive: Drive::Argmax,
@@ -46,13 +50,22 @@ pub fn evaluate(
         max_steps: setup.config.train.max_steps,
         ground: setup.grounds(),
         names: setup.names.as_deref(),
+        feature_dropout: 0.0,
     };
     // Every instruction of the split, encoded in calls of equal-length instructions.
     let all: Vec<&[u32]> = infos.iter().map(|i| i.tokens.as_slice()).collect();
-    language.prefill(agent, &all, device);
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (mut predictions, mut records) = (Vec::new(), Vec::new());
-    for (eps, inf) in episodes.chunks(batch).zip(infos.chunks(batch)) {
+    let workers = setup.config.train.workers;
+    language.prefill_on(agent, &all, device, workers);
+    let chunks: Vec<(&[Episode], &[EpisodeInfo])> =
+        episodes.chunks(batch).zip(infos.chunks(batch)).collect();
+    // Batches go to `train.workers` threads in turn; batch `k` draws from its own seed, so
+    // the results do not depend on the worker count.
+    let run = |k: usize| -> Result<(Vec<Prediction>, Vec<EpisodeRecord>)> {
+        let (eps, inf) = chunks[k];
+        let mut rng = ChaCha8Rng::seed_from_u64(match k {
+            0 => seed,
+            k => derived_seed(seed, "eval-batch", k),
+        });
         let mut env = BatchEnv::new(
             setup.loaded.world.clone(),
             setup.features.clone(),
@@ -68,9 +81,31 @@ pub fn evaluate(
             &mut rng,
             device,
         )?;
-        predictions.extend(env.predictions());
-        records.extend(r.records);
         tick(eps.len());
+        Ok((env.predictions(), r.records))
+    };
+    let workers = workers.clamp(1, chunks.len().max(1));
+    let next = AtomicUsize::new(0);
+    let slots: Vec<Mutex<Option<Result<(Vec<Prediction>, Vec<EpisodeRecord>)>>>> =
+        chunks.iter().map(|_| Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                if k >= chunks.len() {
+                    break;
+                }
+                let r = run(k);
+                *slots[k].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+            });
+        }
+    });
+    let (mut predictions, mut records) = (Vec::new(), Vec::new());
+    for slot in slots {
+        let r = slot.into_inner().unwrap_or_else(|e| e.into_inner());
+        let (p, rec) = r.expect("every batch ran")?;
+        predictions.extend(p);
+        records.extend(rec);
     }
     let scored = if episodes.iter().all(Episode::has_goal) {
         Some(score_split(

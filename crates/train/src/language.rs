@@ -1,15 +1,19 @@
 //! The instruction encodings of a batch, `[B, L, D]`. A language encoder that does not learn
 //! (frozen MiniLM in training, any agent in evaluation) gives every instruction the same
 //! output every time, so [`WordCache`] keeps each one after its first encoding: MiniLM runs
-//! once per instruction per run instead of once per rollout.
+//! once per instruction per run instead of once per rollout. A frozen encoder runs in
+//! evaluation mode, without a tape and without dropout, in training as in evaluation: the
+//! words a trained agent learnt from are the words it is evaluated on. The cache is shared
+//! by the data-parallel workers of an iteration (behind a lock).
 
 use crate::rollout::host;
 use burn::prelude::*;
 use burn::tensor::{Bool, TensorData};
 use me_model::tokenizer::TokenBatch;
 use me_model::Agent;
-use std::cell::RefCell;
 use std::collections::{BTreeMap, HashMap, HashSet};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 /// Instructions per encoder call of [`WordCache::prefill`].
 pub const PREFILL_CHUNK: usize = 32;
@@ -17,7 +21,7 @@ pub const PREFILL_CHUNK: usize = 32;
 /// Encoder outputs `[len, D_lang]` by token ids; `None` = encode every batch afresh (a
 /// language encoder that learns).
 pub struct WordCache {
-    cache: Option<RefCell<HashMap<Vec<u32>, Vec<f32>>>>,
+    cache: Option<Mutex<HashMap<Vec<u32>, Vec<f32>>>>,
 }
 
 impl WordCache {
@@ -29,7 +33,7 @@ impl WordCache {
     /// Caching: the encoder's weights stay fixed while this cache lives.
     pub fn frozen() -> Self {
         WordCache {
-            cache: Some(RefCell::new(HashMap::new())),
+            cache: Some(Mutex::new(HashMap::new())),
         }
     }
 
@@ -40,7 +44,7 @@ impl WordCache {
 
     /// Instructions cached so far.
     pub fn len(&self) -> usize {
-        self.cache.as_ref().map_or(0, |c| c.borrow().len())
+        self.cache.as_ref().map_or(0, |c| lock(c).len())
     }
 
     pub fn is_empty(&self) -> bool {
@@ -52,30 +56,64 @@ impl WordCache {
     /// no padding and every row of the encoder is computed on its own (per-row matmuls,
     /// softmax and LayerNorm), so an encoding does not depend on which instructions shared
     /// its call (resumed runs see the same numbers); `eval` prefills a whole split at once.
+    /// The encoder runs in evaluation mode on the inner backend (no dropout, no tape).
     pub fn prefill(&self, agent: &Agent, tokens: &[&[u32]], device: &Device) {
+        self.prefill_on(agent, tokens, device, 1);
+    }
+
+    /// [`WordCache::prefill`] with the encoder calls spread over `workers` threads.
+    pub fn prefill_on(&self, agent: &Agent, tokens: &[&[u32]], device: &Device, workers: usize) {
         let Some(cache) = &self.cache else {
             return;
         };
-        let mut cache = cache.borrow_mut();
-        let mut by_len: BTreeMap<usize, Vec<&[u32]>> = BTreeMap::new();
-        let mut queued = HashSet::new();
-        for &t in tokens {
-            if !cache.contains_key(t) && queued.insert(t) {
-                by_len.entry(t.len()).or_default().push(t);
-            }
-        }
-        for (len, group) in by_len {
-            for chunk in group.chunks(PREFILL_CHUNK) {
-                let one = TokenBatch {
-                    ids: chunk.iter().map(|t| t.to_vec()).collect(),
-                    len: len.max(1),
-                };
-                let (i, m) = one.tensors(device);
-                let out = host(agent.lang.forward(i, m));
-                let per = out.len() / chunk.len();
-                for (t, enc) in one.ids.into_iter().zip(out.chunks_exact(per)) {
-                    cache.insert(t, enc.to_vec());
+        let jobs: Vec<TokenBatch> = {
+            let cache = lock(cache);
+            let mut by_len: BTreeMap<usize, Vec<&[u32]>> = BTreeMap::new();
+            let mut queued = HashSet::new();
+            for &t in tokens {
+                if !cache.contains_key(t) && queued.insert(t) {
+                    by_len.entry(t.len()).or_default().push(t);
                 }
+            }
+            by_len
+                .into_iter()
+                .flat_map(|(len, group)| {
+                    group
+                        .chunks(PREFILL_CHUNK)
+                        .map(|chunk| TokenBatch {
+                            ids: chunk.iter().map(|t| t.to_vec()).collect(),
+                            len: len.max(1),
+                        })
+                        .collect::<Vec<_>>()
+                })
+                .collect()
+        };
+        if jobs.is_empty() {
+            return;
+        }
+        let inner = device.clone().without_autodiff();
+        let lang = agent.lang.valid();
+        let encode = |one: &TokenBatch| -> Vec<f32> {
+            let (i, m) = one.tensors(&inner);
+            host(lang.forward(i, m))
+        };
+        let next = AtomicUsize::new(0);
+        let outs: Vec<Mutex<Vec<f32>>> = jobs.iter().map(|_| Mutex::new(Vec::new())).collect();
+        std::thread::scope(|scope| {
+            for _ in 0..workers.clamp(1, jobs.len()) {
+                scope.spawn(|| loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(job) = jobs.get(k) else { break };
+                    *lock(&outs[k]) = encode(job);
+                });
+            }
+        });
+        let mut cache = lock(cache);
+        for (one, out) in jobs.into_iter().zip(outs) {
+            let out = out.into_inner().unwrap_or_else(|e| e.into_inner());
+            let per = out.len() / one.ids.len();
+            for (t, enc) in one.ids.into_iter().zip(out.chunks_exact(per)) {
+                cache.insert(t, enc.to_vec());
             }
         }
     }
@@ -98,7 +136,7 @@ impl WordCache {
         };
         self.prefill(agent, tokens, device);
         let d = agent.lang.word.weight.val().dims()[1];
-        let cache = cache.borrow();
+        let cache = lock(cache);
         let mut padded = vec![0f32; batch.ids.len() * batch.len * d];
         for (row, tokens) in batch.ids.iter().enumerate() {
             let enc = &cache[tokens];
@@ -111,6 +149,11 @@ impl WordCache {
         );
         (agent.project_words(words), mask)
     }
+}
+
+/// The cache, even if a worker panicked while holding it (entries are inserted whole).
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 #[cfg(test)]
@@ -157,6 +200,27 @@ mod tests {
             w1.slice([1..2, 0..3, 0..32]).into_data()
         );
         assert_eq!(off.len(), 0);
+    }
+
+    #[test]
+    fn a_frozen_encoder_is_cached_without_dropout_on_a_training_device() {
+        #[allow(deprecated)]
+        let dev = Device::ndarray().autodiff();
+        // Dropout 0.5 everywhere: a training-mode encoding would differ from the clean one.
+        let agent = AgentConfig::small(30).with_dropout(0.5).init(&dev);
+        let t: &[u32] = &[1, 5, 7, 2];
+        let cache = WordCache::frozen();
+        let (w, _) = cache.encode(&agent, &[t], &dev);
+        let valid = agent.valid();
+        #[allow(deprecated)]
+        let inner = Device::ndarray();
+        let (ids, mask) = TokenBatch {
+            ids: vec![t.to_vec()],
+            len: 4,
+        }
+        .tensors(&inner);
+        let clean = valid.encode_language(ids, mask);
+        assert!(max_diff(w.inner(), clean) < 1e-5);
     }
 
     #[test]

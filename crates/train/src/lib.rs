@@ -7,7 +7,8 @@
 //! - [`rollout`] and [`decide`]: the agent loop (mode gate, exploration, exploitation by
 //!   [`exploit`], map paths walked edge by edge), leaving a [`record`] per episode.
 //! - [`expert`] (DAgger labels), [`losses`], [`rl`] and [`objective`] (DAgger and A2C
-//!   objectives), [`optim`] (global-norm clipping, schedule), [`trainer`] (the loop),
+//!   objectives), [`iteration`] (one worker's rollouts and objective), [`workers`] (data
+//!   parallelism over the batch), [`optim`] (global-norm clipping, schedule), [`trainer`] (the loop),
 //!   [`loading`] (the agent a run starts from or evaluates), [`checkpoint`] (the run folder),
 //!   [`evaluate`].
 //! - [`language`] (the frozen encoder's instruction cache) and [`object_names`] (label
@@ -26,6 +27,7 @@ pub mod evaluate;
 pub mod expert;
 pub mod exploit;
 pub mod grounding;
+pub mod iteration;
 pub mod language;
 pub mod loading;
 pub mod losses;
@@ -43,3 +45,4 @@ pub mod spectra;
 pub mod trainer;
 pub mod views;
 pub mod viz;
+pub mod workers;

@@ -22,7 +22,23 @@ pub fn initial_agent(setup: &Setup, device: &Device) -> Result<Agent> {
     if c.model.freeze_language {
         agent.lang = agent.lang.no_grad();
     }
+    materialize(&agent);
     Ok(agent)
+}
+
+struct Materialize;
+
+impl burn::module::ModuleVisitor for Materialize {
+    fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+        let _ = param.val();
+    }
+}
+
+/// Runs every lazy parameter initialiser now, in module order. burn draws a fresh module's
+/// weights on first use; a data-parallel worker's fork of a never-used agent would draw its
+/// own (different) weights, so the agent must exist in full before the first fork.
+pub fn materialize<M: Module>(module: &M) {
+    module.visit(&mut Materialize);
 }
 
 /// The agent of `setup` with the weights of `path` (a run's `.bpk` or an export). An export

@@ -42,27 +42,27 @@ pub fn monotonic_word(i: usize, n: usize, words: usize) -> usize {
 }
 
 /// `L_corr`: L1 between the node->word attention of the visited nodes (mean over heads; rows
-/// are already normalised by the softmax) and the monotonic target, averaged over the
-/// visited rows. `attn`: `[B, h, N, L]`; `visited[b]`: token indices of the visited nodes in
-/// visit order; `words[b]`: real (unpadded) words of item `b`.
+/// are already normalised by the softmax) and the monotonic target, averaged over each
+/// item's visited rows, then over the `B` items (so that, like the other terms, the loss of
+/// a batch is the mean of its items' and shards of a batch add up). `attn`: `[B, h, N, L]`;
+/// `visited[b]`: token indices of the visited nodes in visit order; `words[b]`: real
+/// (unpadded) words of item `b`.
 pub fn correlation_loss(attn: Tensor<4>, visited: &[Vec<usize>], words: &[usize]) -> Tensor<1> {
     let [b, _, n, l] = attn.dims();
     let device = attn.device();
     let mean = attn.mean_dim(1).reshape([b, n, l]);
     let mut target = vec![0.0f32; b * n * l];
-    let mut mask = vec![0.0f32; b * n * l];
-    let mut rows = 0usize;
+    let mut weight = vec![0.0f32; b * n * l];
     for (i, rows_i) in visited.iter().enumerate() {
         for (k, &tok) in rows_i.iter().enumerate() {
             let w = monotonic_word(k, rows_i.len(), words[i]);
             target[(i * n + tok) * l + w] = 1.0;
-            mask[(i * n + tok) * l..(i * n + tok + 1) * l].fill(1.0);
-            rows += 1;
+            weight[(i * n + tok) * l..(i * n + tok + 1) * l].fill(1.0 / rows_i.len() as f32);
         }
     }
     let t = Tensor::<3>::from_data(TensorData::new(target, [b, n, l]), &device);
-    let m = Tensor::<3>::from_data(TensorData::new(mask, [b, n, l]), &device);
-    ((mean - t).abs() * m).sum().div_scalar(rows.max(1) as f32)
+    let m = Tensor::<3>::from_data(TensorData::new(weight, [b, n, l]), &device);
+    ((mean - t).abs() * m).sum().div_scalar(b.max(1) as f32)
 }
 
 #[cfg(test)]
@@ -113,5 +113,13 @@ mod tests {
         // Uniform rows: |1/4 - 1| + 3 * 1/4 = 1.5 per row.
         let a = Tensor::<4>::from_data(TensorData::new(vec![0.25f32; 12], [1, 1, 3, 4]), &d);
         assert!((scalar(correlation_loss(a, &visited, &[4])) - 1.5).abs() < 1e-6);
+        // Two items: uniform rows (1.5 each) and one perfect row: the items' means, averaged.
+        let mut two = vec![0.25f32; 12];
+        two.extend([0.0f32; 12]);
+        two[12 + 4] = 1.0;
+        let a = Tensor::<4>::from_data(TensorData::new(two, [2, 1, 3, 4]), &d);
+        let visited = vec![vec![1, 2], vec![1]];
+        let got = scalar(correlation_loss(a, &visited, &[4, 1]));
+        assert!((got - 0.75).abs() < 1e-6, "{got}");
     }
 }

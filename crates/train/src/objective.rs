@@ -177,7 +177,7 @@ pub fn a2c_objective(
     device: &Device,
 ) -> Option<Objective> {
     // Each episode's decisions in order: (step, row).
-    let mut by_ep: Vec<Vec<(usize, usize)>> = vec![Vec::new(); batch];
+    let mut by_ep: Vec<Vec<(usize, usize)>> = vec![Vec::new(); r.records.len()];
     for (k, d) in r.decisions.iter().enumerate() {
         for (row, &i) in d.rows.iter().enumerate() {
             by_ep[i].push((k, row));

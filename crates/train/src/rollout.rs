@@ -19,6 +19,7 @@ use burn::tensor::TensorData;
 use me_env::batch::{Action, BatchEnv, Observation};
 use me_env::names::NameEmbeddings;
 use me_model::{Agent, StepOutput};
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::{HashSet, VecDeque};
 
@@ -45,6 +46,26 @@ pub struct RolloutOptions<'a> {
     pub ground: bool,
     /// Object-name embeddings for the grounding head's tokens (`objects_named` features).
     pub names: Option<&'a NameEmbeddings>,
+    /// Environmental dropout (training only): each episode drops every view-feature channel
+    /// with this probability, the same channels in every view it sees, and scales the rest
+    /// by `1 / (1 - p)` (EnvDrop, Tan et al. 2019: an agent then cannot lean on a scan's
+    /// exact object layout, which it would memorise on the seen scans).
+    pub feature_dropout: f64,
+}
+
+/// Per episode, a mask over the `f` feature channels (see [`RolloutOptions::feature_dropout`]);
+/// `None` without dropout.
+pub fn feature_masks(b: usize, f: usize, p: f64, rng: &mut ChaCha8Rng) -> Option<Vec<Vec<f32>>> {
+    (p > 0.0).then(|| {
+        let scale = (1.0 / (1.0 - p)) as f32;
+        (0..b)
+            .map(|_| {
+                (0..f)
+                    .map(|_| if rng.gen::<f64>() < p { 0.0 } else { scale })
+                    .collect()
+            })
+            .collect()
+    })
 }
 
 /// The model's outputs at one decision step and who took them, for the losses.
@@ -146,6 +167,7 @@ pub fn rollout(
         .collect();
     let mut decisions = Vec::new();
     let cap = opts.max_steps * 4;
+    let masks = feature_masks(b, env.feature_dim(), opts.feature_dropout, rng);
     loop {
         let live: Vec<usize> = (0..b).filter(|&i| !env.is_done(i)).collect();
         if live.is_empty() {
@@ -174,10 +196,17 @@ pub fn rollout(
                 s.map.node(env.node(i)).is_none_or(|n| !n.visited) || (s.plan.is_empty() && !s.stop)
             })
             .collect();
-        let obs: Vec<Observation> = active
+        let mut obs: Vec<Observation> = active
             .iter()
             .map(|&i| env.observe_one(i))
             .collect::<me_env::Result<_>>()?;
+        if let Some(m) = &masks {
+            for (o, &i) in obs.iter_mut().zip(&active) {
+                for (x, k) in o.features.iter_mut().zip(m[i].iter().cycle()) {
+                    *x *= k;
+                }
+            }
+        }
         // Every node stood on enters the map with its panorama, once.
         let fresh: Vec<usize> = (0..active.len())
             .filter(|&k| {
@@ -300,4 +329,24 @@ pub fn word_mask(lens: &[usize], l: usize, device: &Device) -> Tensor<2, Bool> {
         .flat_map(|&n| (0..l).map(move |j| j < n))
         .collect();
     Tensor::from_data(TensorData::new(v, [lens.len(), l]), device)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn feature_masks_drop_whole_channels_per_episode() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        assert!(feature_masks(3, 80, 0.0, &mut rng).is_none());
+        let m = feature_masks(3, 80, 0.5, &mut rng).unwrap();
+        assert_eq!((m.len(), m[0].len()), (3, 80));
+        assert!(m.iter().flatten().all(|&x| x == 0.0 || x == 2.0));
+        let kept = m.iter().flatten().filter(|&&x| x > 0.0).count();
+        assert!((80..160).contains(&kept), "{kept} of 240 kept");
+        assert_ne!(m[0], m[1], "each episode draws its own channels");
+        let again = feature_masks(3, 80, 0.5, &mut ChaCha8Rng::seed_from_u64(1));
+        assert_eq!(feature_masks(3, 80, 0.5, &mut ChaCha8Rng::seed_from_u64(1)), again);
+    }
 }

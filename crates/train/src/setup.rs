@@ -9,6 +9,7 @@ use crate::spectra::{build_stats, node_spectra, object_vocab, NodeSpectra, Spect
 use me_env::episode::Target;
 use me_env::features::{FeatureFile, FeatureSource};
 use me_env::names::NameEmbeddings;
+use me_env::scene_objects::dense_annotations;
 use me_env::source::Loaded;
 use me_env::{Dataset, Episode};
 use me_model::lang::BertConfig;
@@ -131,36 +132,41 @@ impl Setup {
                     .with_layers(m.lang_layers)
                     .with_intermediate(4 * m.hidden)
                     .with_max_position(m.max_words.max(128))
-                    .with_activation(non_default(m.activation));
+                    .with_activation(non_default(m.activation))
+                    .with_dropout(m.dropout); // the whole model's dropout, the small encoder's too
                 (tok, lang)
             }
         };
-        let annotations = &loaded.world.annotations;
-        let (features, names) = match (config.data.features.as_str(), &config.data.feature_file) {
+        let feature_kind = config.data.features.as_str();
+        // `objpos*`: the BBox objects plus every named objpos object in sight (DESIGN.md 3).
+        let annotations = if feature_kind.starts_with("objpos") {
+            phase("placing objpos objects");
+            Arc::new(dense_annotations(&loaded.world, &config.data.objpos))
+        } else {
+            loaded.world.annotations.clone()
+        };
+        let (features, names) = match (feature_kind, &config.data.feature_file) {
             ("file", Some(f)) => {
                 let f = resolve(dir, f);
                 (FeatureSource::File(Arc::new(FeatureFile::open(&f)?)), None)
             }
-            ("objects_named", _) => {
+            ("objects_named" | "objpos_named", _) => {
                 let p = pretrained
                     .as_ref()
                     .ok_or_else(|| TrainError::Invalid(NAMED_NEEDS_MINILM.into()))?;
                 phase("embedding object names");
                 let device = m.device.device(false);
                 let e = embed_object_names(
-                    annotations,
+                    &loaded.world.annotations,
                     &tokenizer,
                     &lang,
                     &p.join("model.safetensors"),
                     &device,
                 )?;
                 let e = Arc::new(e);
-                (
-                    FeatureSource::NamedObjects(annotations.clone(), e.clone()),
-                    Some(e),
-                )
+                (FeatureSource::NamedObjects(annotations, e.clone()), Some(e))
             }
-            _ => (FeatureSource::Objects(annotations.clone()), None),
+            _ => (FeatureSource::Objects(annotations), None),
         };
         let agent = AgentConfig::new(lang)
             .with_view_dim(features.dim())
@@ -171,7 +177,8 @@ impl Setup {
             .with_map_hidden((m.map_hidden > 0).then_some(m.map_hidden))
             .with_map_heads((m.map_heads > 0).then_some(m.map_heads))
             .with_activation(non_default(m.activation))
-            .with_object_name_dim(names.as_ref().map(|e| e.dim()));
+            .with_object_name_dim(names.as_ref().map(|e| e.dim()))
+            .with_view_norm(m.view_norm.then_some(true));
         phase("scene object spectra");
         let world = &loaded.world;
         let stats = build_stats(world, &loaded.train_scans()?, &config.sos);

@@ -3,23 +3,25 @@
 //! `train.a2c_iters` A2C iterations; AdamW with warm-up + linear decay and global-norm
 //! clipping; checkpoints, `best.bpk` and `metrics.jsonl` in the run folder.
 //!
-//! Determinism: iteration `i` draws its batch, its sampling and burn's dropout from seeds
-//! derived from (`seed`, `i`) only, so a resumed run repeats an uninterrupted one.
+//! Both cores: the batch is split over `train.workers` threads (data parallel), each rolling
+//! out and differentiating its share on its own fork of the agent; the gradients are summed
+//! before one optimiser step.
+//!
+//! Determinism: iteration `i` draws its batch, and each worker its sampling and dropout
+//! masks, from seeds derived from (`seed`, `i`, worker) only, so a resumed run repeats an
+//! uninterrupted one with the same `train.workers`.
 
 use crate::checkpoint::{append, checkpoint_names, truncate_log, RunDir, RunState};
 use crate::error::{Result, TrainError};
 use crate::evaluate::{eval_subset, evaluate};
 use crate::language::WordCache;
 pub use crate::loading::{initial_agent, load_agent, load_any};
-use crate::objective::{a2c_objective, dagger_objective, A2cSettings, Objective};
 use crate::optim::{clip_global_norm, learning_rate};
-use crate::rollout::{rollout, Drive, RolloutOptions};
 use crate::setup::{EpisodeInfo, Setup};
+use crate::workers::batch_gradients;
 use burn::module::Module;
-use burn::optim::{AdamWConfig, GradientsParams, ModuleOptimizer};
-use burn::prelude::*;
+use burn::optim::{AdamWConfig, ModuleOptimizer};
 use me_env::baselines::id_hash;
-use me_env::batch::BatchEnv;
 use me_env::Episode;
 use me_model::Agent;
 use rand::seq::SliceRandom;
@@ -34,7 +36,7 @@ pub fn derived_seed(seed: u64, what: &str, i: usize) -> u64 {
 }
 
 /// What the caller sees of training, for progress bars.
-pub trait TrainHooks {
+pub trait TrainHooks: Sync {
     fn phase(&self, _msg: &str) {}
     fn iteration(&self, _log: &Value) {}
     fn eval_progress(&self, _split: &str, _done: usize, _total: usize) {}
@@ -68,144 +70,6 @@ impl Batches {
     }
 }
 
-/// Success rate (%) of final goal distances under each episode's rule.
-fn success_rate(eps: &[Episode], final_d: &[f64]) -> f64 {
-    let ok = eps
-        .iter()
-        .zip(final_d)
-        .filter(|(e, &d)| e.rule.succeeds(d))
-        .count();
-    100.0 * ok as f64 / eps.len().max(1) as f64
-}
-
-/// One iteration's rollouts and objective.
-fn iteration(
-    setup: &Setup,
-    agent: &Agent,
-    language: &WordCache,
-    eps: &[Episode],
-    infos: &[EpisodeInfo],
-    it: usize,
-    device: &Device,
-) -> Result<(Objective, Value)> {
-    let c = &setup.config;
-    let t = &c.train;
-    let mut rng = ChaCha8Rng::seed_from_u64(derived_seed(c.seed, "rollout", it));
-    let b = eps.len();
-    let d0: Vec<f64> = eps
-        .iter()
-        .zip(infos)
-        .map(|(e, i)| {
-            setup
-                .loaded
-                .world
-                .graph(&e.scan)
-                .map_or(0.0, |g| i.goal_distance(g, i.start))
-        })
-        .collect();
-    // One rollout of the batch, driven by the teacher or the sampled student.
-    let roll = |drive: Drive, rng: &mut ChaCha8Rng| -> Result<crate::rollout::Rollout> {
-        let mut env = BatchEnv::new(
-            setup.loaded.world.clone(),
-            setup.features.clone(),
-            eps.to_vec(),
-        )?;
-        let opts = RolloutOptions {
-            drive,
-            exploit: t.exploit,
-            max_steps: t.max_steps,
-            ground: setup.grounds(),
-            names: setup.names.as_deref(),
-        };
-        rollout(
-            agent,
-            &mut env,
-            infos,
-            &setup.spectra,
-            language,
-            opts,
-            rng,
-            device,
-        )
-    };
-    let mut log = json!({ "iter": it + 1 });
-    // (moves, episodes) of every rollout of the iteration, for throughput.
-    let mut moves = (0usize, 0usize);
-    let mut count = |r: &crate::rollout::Rollout| {
-        moves.0 += r.records.iter().map(|x| x.counted_moves).sum::<usize>();
-        moves.1 += r.records.len();
-    };
-    let objective = if it < t.iters {
-        log["phase"] = "dagger".into();
-        let teacher = roll(Drive::Teacher { detour: t.detour }, &mut rng)?;
-        count(&teacher);
-        log["train_sr"] = success_rate(eps, &teacher.final_distance).into();
-        let ot = dagger_objective(&teacher, &t.loss, &d0, b, device);
-        // A zero-weight student is not rolled out at all (teacher forcing only).
-        let os = if t.student_weight > 0.0 && it >= t.student_from {
-            let s = roll(Drive::Sample, &mut rng)?;
-            count(&s);
-            log["train_sr"] = success_rate(eps, &s.final_distance).into();
-            dagger_objective(
-                &s,
-                t.student_loss.as_ref().unwrap_or(&t.loss),
-                &d0,
-                b,
-                device,
-            )
-        } else {
-            None
-        };
-        match (ot, os) {
-            (Some(a), Some(s)) => {
-                let mut parts = s.parts;
-                for (k, v) in a.parts {
-                    parts.insert(format!("teacher_{k}"), v);
-                }
-                Objective {
-                    total: a.total.mul_scalar(t.ml_weight as f32)
-                        + s.total.mul_scalar(t.student_weight as f32),
-                    parts,
-                }
-            }
-            (Some(o), None) => Objective {
-                total: o.total.mul_scalar(t.ml_weight as f32),
-                parts: o
-                    .parts
-                    .into_iter()
-                    .map(|(k, v)| (format!("teacher_{k}"), v))
-                    .collect(),
-            },
-            (None, Some(o)) => o,
-            (None, None) => return Err(TrainError::Invalid("a rollout made no decision".into())),
-        }
-    } else {
-        log["phase"] = "a2c".into();
-        let s = roll(Drive::Sample, &mut rng)?;
-        count(&s);
-        log["train_sr"] = success_rate(eps, &s.final_distance).into();
-        let rules: Vec<_> = eps.iter().map(|e| e.rule).collect();
-        let settings = A2cSettings {
-            gamma: t.gamma,
-            entropy: t.entropy,
-            il: t.loss.il,
-            actor: if it - t.iters < t.a2c_critic_warmup {
-                0.0
-            } else {
-                1.0
-            },
-            rules: &rules,
-            weights: &t.loss,
-        };
-        a2c_objective(&s, &settings, &d0, b, device)
-            .ok_or_else(|| TrainError::Invalid("a rollout made no decision".into()))?
-    };
-    log["loss"] = json!(objective.parts);
-    log["episodes"] = moves.1.into();
-    log["moves"] = moves.0.into();
-    Ok((objective, log))
-}
-
 /// Evaluates the val splits (subset of `train.eval_episodes`) with the configured policy.
 fn validate(
     setup: &Setup,
@@ -228,10 +92,10 @@ fn validate(
     };
     let mut out = Vec::new();
     for (split, eps, infos) in splits {
-        let done = std::cell::Cell::new(0);
+        let done = std::sync::atomic::AtomicUsize::new(0);
         let tick = |n: usize| {
-            done.set(done.get() + n);
-            hooks.eval_progress(split, done.get(), eps.len());
+            let d = done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
+            hooks.eval_progress(split, d, eps.len());
         };
         let r = evaluate(
             setup,
@@ -352,15 +216,14 @@ pub fn train(
         let idx = batches.get(it, t.batch_size);
         let eps: Vec<Episode> = idx.iter().map(|&i| train_eps[i].clone()).collect();
         let infos: Vec<EpisodeInfo> = idx.iter().map(|&i| train_infos[i].clone()).collect();
-        let (objective, mut log) = iteration(setup, &agent, &language, &eps, &infos, it, &device)?;
-        let loss = objective.total.clone().into_scalar::<f32>();
+        let (loss, mut grads, mut log) =
+            batch_gradients(setup, &agent, &language, &eps, &infos, it, &device)?;
         if !loss.is_finite() {
             return Err(TrainError::Invalid(format!(
                 "iteration {}: the loss is {loss}; lower train.lr",
                 it + 1
             )));
         }
-        let mut grads = GradientsParams::from_grads(objective.total.backward(), &agent);
         let norm = clip_global_norm(&agent, &mut grads, t.grad_clip);
         let lr = learning_rate(it, t.warmup_iters, total, t.lr);
         agent = optim.step(lr, agent, grads);

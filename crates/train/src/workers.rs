@@ -1,0 +1,112 @@
+//! Data parallelism over the batch (`train.workers`): each worker thread rolls out and
+//! differentiates its share of the episodes on its own fork of the agent (the same
+//! parameters, a tape of its own), and the gradients are summed before one optimiser step.
+//! Every term is normalised by the whole batch, so the sum is the batch's objective; the
+//! workers' sampling and dropout masks come from seeds of (`seed`, iteration, worker).
+
+use crate::error::Result;
+use crate::iteration::{iteration, worker_seed, Shard};
+use crate::language::WordCache;
+use crate::setup::{EpisodeInfo, Setup};
+use burn::module::Module;
+use burn::optim::{GradientsAccumulator, GradientsParams};
+use burn::prelude::*;
+use me_env::Episode;
+use me_model::dropout::seed_dropout;
+use me_model::Agent;
+use serde_json::Value;
+
+/// A shard's rollouts, objective and gradients on its own thread's fork of the agent: the
+/// loss, the gradients by parameter and the log of the shard.
+fn shard_gradients(
+    setup: &Setup,
+    agent: &Agent,
+    language: &WordCache,
+    shard: &Shard,
+    it: usize,
+    device: &Device,
+) -> Result<(f32, GradientsParams, Value)> {
+    seed_dropout(worker_seed(setup.config.seed, "dropout", it, shard.worker));
+    let (objective, log) = iteration(setup, agent, language, shard, it, device)?;
+    let loss = objective.total.clone().into_scalar::<f32>();
+    let grads = GradientsParams::from_grads(objective.total.backward(), agent);
+    Ok((loss, grads, log))
+}
+
+/// The batch split over `train.workers` threads, each differentiating its share on a fork of
+/// `agent` (same parameters, its own tape); the gradients are summed in worker order.
+/// Returns the batch's loss, gradients and log.
+pub fn batch_gradients(
+    setup: &Setup,
+    agent: &Agent,
+    language: &WordCache,
+    eps: &[Episode],
+    infos: &[EpisodeInfo],
+    it: usize,
+    device: &Device,
+) -> Result<(f32, GradientsParams, Value)> {
+    let workers = setup.config.train.workers.clamp(1, eps.len().max(1));
+    let per = eps.len().div_ceil(workers);
+    let shards: Vec<Shard> = (0..workers)
+        .map(|w| {
+            let r = (w * per).min(eps.len())..((w + 1) * per).min(eps.len());
+            Shard {
+                eps: &eps[r.clone()],
+                infos: &infos[r],
+                worker: w,
+                batch: eps.len(),
+            }
+        })
+        .filter(|s| !s.eps.is_empty())
+        .collect();
+    if shards.len() == 1 {
+        return shard_gradients(setup, agent, language, &shards[0], it, device);
+    }
+    let results: Vec<Result<(f32, GradientsParams, Value)>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = shards
+            .iter()
+            .map(|shard| {
+                let fork = agent.clone().fork(device);
+                scope.spawn(move || shard_gradients(setup, &fork, language, shard, it, device))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect()
+    });
+    let mut acc = GradientsAccumulator::<Agent>::new();
+    let (mut loss, mut logs) = (0.0, Vec::new());
+    for (r, shard) in results.into_iter().zip(&shards) {
+        let (l, g, log) = r?;
+        loss += l;
+        acc.accumulate(agent, g);
+        logs.push((shard.eps.len(), log));
+    }
+    Ok((loss, acc.grads(), merge_logs(&logs)))
+}
+
+/// The batch's log from its shards' (episodes, log): loss terms, moves and episodes add up,
+/// the success rate is weighted by episodes.
+fn merge_logs(logs: &[(usize, Value)]) -> Value {
+    let mut out = logs[0].1.clone();
+    let total: usize = logs.iter().map(|l| l.0).sum();
+    let sum =
+        |f: &dyn Fn(&Value) -> Option<f64>| -> f64 { logs.iter().filter_map(|(_, v)| f(v)).sum() };
+    out["episodes"] = (sum(&|v| v["episodes"].as_f64()) as usize).into();
+    out["moves"] = (sum(&|v| v["moves"].as_f64()) as usize).into();
+    out["train_sr"] = (logs
+        .iter()
+        .map(|(n, v)| *n as f64 * v["train_sr"].as_f64().unwrap_or(0.0))
+        .sum::<f64>()
+        / total.max(1) as f64)
+        .into();
+    let keys: Vec<String> = out["loss"]
+        .as_object()
+        .map(|m| m.keys().cloned().collect())
+        .unwrap_or_default();
+    for k in keys {
+        out["loss"][&k] = sum(&|v| v["loss"][&k].as_f64()).into();
+    }
+    out
+}
