@@ -58,7 +58,7 @@ mod tests {
         let x = Tensor::<2>::ones([16, 32], &dev);
         let draw = |seed| {
             seed_dropout(seed);
-            dropout(&d, x.clone()).into_data().to_vec::<f32>().unwrap()
+            dropout(&d, x.clone()).into_data().try_to_vec::<f32>().unwrap()
         };
         let (a, b, c) = (draw(3), draw(3), draw(4));
         assert_eq!(a, b);
@@ -76,7 +76,7 @@ mod tests {
         .join()
         .unwrap();
         assert_eq!(
-            dropout(&d, x.clone()).into_data().to_vec::<f32>().unwrap(),
+            dropout(&d, x.clone()).into_data().try_to_vec::<f32>().unwrap(),
             a
         );
         // Evaluation devices pass values through.
@@ -84,7 +84,7 @@ mod tests {
         let inner = Device::ndarray();
         let y = Tensor::<2>::ones([2, 2], &inner);
         assert_eq!(
-            dropout(&d, y).into_data().to_vec::<f32>().unwrap(),
+            dropout(&d, y).into_data().try_to_vec::<f32>().unwrap(),
             vec![1.0; 4]
         );
     }

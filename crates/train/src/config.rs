@@ -286,9 +286,11 @@ impl RunConfig {
         match (self.data.features.as_str(), &self.data.feature_file) {
             ("objects" | "objects_named" | "objpos" | "objpos_named", _) | ("file", Some(_)) => {}
             ("file", None) => return Err("data.features = \"file\" needs data.feature_file".into()),
-            (f, _) => return Err(format!(
+            (f, _) => {
+                return Err(format!(
                 "data.features = {f:?}: use objects, objects_named, objpos, objpos_named or file"
-            )),
+            ))
+            }
         }
         if self.data.features.ends_with("_named") && self.model.size != "minilm" {
             return Err(NAMED_NEEDS_MINILM.into());

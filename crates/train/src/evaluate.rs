@@ -26,6 +26,9 @@ pub struct EvalOutput {
     pub scored: Option<(Summary, Vec<EpisodeScore>)>,
 }
 
+/// One evaluated batch: its predictions and episode records.
+type BatchOutput = (Vec<Prediction>, Vec<EpisodeRecord>);
+
 /// Runs `agent` (in validation mode) over `episodes` in batches of `batch`; `tick(n)` after
 /// every batch of `n` episodes; `language` caches the instruction encodings (the agent does
 /// not change during an evaluation, so [`WordCache::frozen`] is always right here). The
@@ -60,7 +63,7 @@ pub fn evaluate(
         episodes.chunks(batch).zip(infos.chunks(batch)).collect();
     // Batches go to `train.workers` threads in turn; batch `k` draws from its own seed, so
     // the results do not depend on the worker count.
-    let run = |k: usize| -> Result<(Vec<Prediction>, Vec<EpisodeRecord>)> {
+    let run = |k: usize| -> Result<BatchOutput> {
         let (eps, inf) = chunks[k];
         let mut rng = ChaCha8Rng::seed_from_u64(match k {
             0 => seed,
@@ -86,7 +89,7 @@ pub fn evaluate(
     };
     let workers = workers.clamp(1, chunks.len().max(1));
     let next = AtomicUsize::new(0);
-    let slots: Vec<Mutex<Option<Result<(Vec<Prediction>, Vec<EpisodeRecord>)>>>> =
+    let slots: Vec<Mutex<Option<Result<BatchOutput>>>> =
         chunks.iter().map(|_| Mutex::new(None)).collect();
     std::thread::scope(|scope| {
         for _ in 0..workers {

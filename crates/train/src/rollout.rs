@@ -347,6 +347,9 @@ mod tests {
         assert!((80..160).contains(&kept), "{kept} of 240 kept");
         assert_ne!(m[0], m[1], "each episode draws its own channels");
         let again = feature_masks(3, 80, 0.5, &mut ChaCha8Rng::seed_from_u64(1));
-        assert_eq!(feature_masks(3, 80, 0.5, &mut ChaCha8Rng::seed_from_u64(1)), again);
+        assert_eq!(
+            feature_masks(3, 80, 0.5, &mut ChaCha8Rng::seed_from_u64(1)),
+            again
+        );
     }
 }
