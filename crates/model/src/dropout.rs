@@ -58,7 +58,10 @@ mod tests {
         let x = Tensor::<2>::ones([16, 32], &dev);
         let draw = |seed| {
             seed_dropout(seed);
-            dropout(&d, x.clone()).into_data().try_to_vec::<f32>().unwrap()
+            dropout(&d, x.clone())
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap()
         };
         let (a, b, c) = (draw(3), draw(3), draw(4));
         assert_eq!(a, b);
@@ -76,7 +79,10 @@ mod tests {
         .join()
         .unwrap();
         assert_eq!(
-            dropout(&d, x.clone()).into_data().try_to_vec::<f32>().unwrap(),
+            dropout(&d, x.clone())
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap(),
             a
         );
         // Evaluation devices pass values through.
