@@ -166,27 +166,24 @@ fn run_ok(args: &[&str]) -> std::process::Output {
     o
 }
 
+/// Trains `cfg` into `a` in one go and into `b` stopped after 3 iterations and resumed; the
+/// two logs must agree.
+fn assert_resume_equals_uninterrupted(cfg: &str, a: &Path, b: &Path) {
+    run_ok(&["train", "--config", cfg, "--out", s(a)]);
+    run_ok(&["train", "--config", cfg, "--out", s(b), "--stop-after", "3"]);
+    let state = json(&std::fs::read_to_string(b.join("state.json")).unwrap());
+    assert_eq!(state["iter"], 3);
+    run_ok(&["train", "--config", cfg, "--out", s(b), "--resume"]);
+    assert_eq!(log_without_time(a), log_without_time(b));
+}
+
 #[test]
 fn resume_equals_uninterrupted() {
     let dir = tempfile::tempdir().unwrap();
     // Dropout stays on (the default 0.1): its masks are reseeded per iteration.
     let cfg = tiny_config(dir.path(), "");
-    let a = dir.path().join("a");
-    let b = dir.path().join("b");
-    run_ok(&["train", "--config", &cfg, "--out", s(&a)]);
-    run_ok(&[
-        "train",
-        "--config",
-        &cfg,
-        "--out",
-        s(&b),
-        "--stop-after",
-        "3",
-    ]);
-    let state = json(&std::fs::read_to_string(b.join("state.json")).unwrap());
-    assert_eq!(state["iter"], 3);
-    run_ok(&["train", "--config", &cfg, "--out", s(&b), "--resume"]);
-    assert_eq!(log_without_time(&a), log_without_time(&b));
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    assert_resume_equals_uninterrupted(&cfg, &a, &b);
     // Same weights: the exports' tensor data (after the JSON header, whose metadata order
     // burn does not fix) are byte-identical.
     let export = |run: &Path| {
@@ -238,18 +235,7 @@ fn two_workers_sum_to_one_and_repeat_exactly() {
     assert_eq!(one["moves"], two["moves"]);
     let cfg = tiny_config(dir.path(), "workers = 2");
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
-    run_ok(&["train", "--config", &cfg, "--out", s(&a)]);
-    run_ok(&[
-        "train",
-        "--config",
-        &cfg,
-        "--out",
-        s(&b),
-        "--stop-after",
-        "3",
-    ]);
-    run_ok(&["train", "--config", &cfg, "--out", s(&b), "--resume"]);
-    assert_eq!(log_without_time(&a), log_without_time(&b));
+    assert_resume_equals_uninterrupted(&cfg, &a, &b);
 }
 
 #[test]

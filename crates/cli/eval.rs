@@ -91,14 +91,21 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     let mut all = Vec::new();
     // The agent is fixed: each instruction is encoded once for every split and policy.
     let language = WordCache::frozen();
+    // Each split's episodes are loaded and prepared once, for both passes.
+    let prepared = splits
+        .iter()
+        .map(|split| {
+            let eps = me_train::evaluate::eval_subset(setup.episodes(split)?, a.limit);
+            let infos = setup.prepare(&eps)?;
+            Ok((*split, eps, infos))
+        })
+        .collect::<Result<Vec<_>>>()?;
     let passes: &[bool] = if a.blind { &[false, true] } else { &[false] };
     for &blind in passes {
         if blind {
             setup.features = FeatureSource::Zeros(setup.features.dim());
         }
-        for split in &splits {
-            let eps = me_train::evaluate::eval_subset(setup.episodes(split)?, a.limit);
-            let infos = setup.prepare(&eps)?;
+        for (split, eps, infos) in &prepared {
             for &p in &policies {
                 let run = EvalRun {
                     split,
@@ -107,7 +114,7 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
                     out: &out,
                     checkpoint: &a.checkpoint,
                 };
-                all.push(run.evaluate(&setup, &agent, &language, &device, &eps, &infos)?);
+                all.push(run.evaluate(&setup, &agent, &language, &device, eps, infos)?);
             }
         }
     }
