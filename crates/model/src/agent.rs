@@ -1,7 +1,8 @@
 //! The whole network of one navigation step (Sec. 3.2): language encoder, panorama encoder,
 //! node tokens, `n_x` cross-modal layers and the heads.
 
-use crate::cross::{CrossModalConfig, CrossModalLayer};
+use crate::attention::{key_mask_bias, KeyValues};
+use crate::cross::{CrossModalConfig, CrossModalLayer, WordContext};
 use crate::heads::{ExplorationHead, FfnConfig, GroundingConfig, GroundingHead, ScalarHead};
 use crate::lang::{BertConfig, BertEncoder};
 use crate::layer::Activation;
@@ -148,6 +149,7 @@ pub struct Agent {
 }
 
 /// The current node's object tokens (REVERIE / SOON).
+#[derive(Clone)]
 pub struct ObjectTokens {
     /// `[B, O]` mpcat40 indices.
     pub categories: Tensor<2, Int>,
@@ -165,6 +167,13 @@ pub struct StepInput {
     pub words: Tensor<3>,
     /// `[B, L]`
     pub word_mask: Tensor<2, Bool>,
+    pub map: MapInput,
+}
+
+/// The map side of a step: node tokens, masks and distances (the language is in a
+/// [`LanguageCache`]).
+#[derive(Clone)]
+pub struct MapInput {
     /// `[B, N, D]`: node visual embeddings (row 0 = stop slot, ignored).
     pub node_visual: Tensor<3>,
     /// `[B, N, 7]`
@@ -180,6 +189,39 @@ pub struct StepInput {
     /// `[B, N]`: one-hot of the current node (for object grounding).
     pub current: Tensor<2>,
     pub objects: Option<ObjectTokens>,
+}
+
+/// The language of a batch prepared for the map layers: the word states, their mask and
+/// each cross-modal layer's word keys and values. The words are constant over an episode, so
+/// their keys and values are computed once per episode ([`Agent::prepare_language`]), not
+/// at every step; a step's rows pick their episode's with [`LanguageCache::select`].
+#[derive(Clone)]
+pub struct LanguageCache {
+    /// `[B, L, D]`
+    pub words: Tensor<3>,
+    /// `[B, L]`
+    pub mask: Tensor<2, Bool>,
+    /// `[B, 1, 1, L]` additive key mask.
+    bias: Tensor<4>,
+    /// Per cross-modal layer; `None` from the first layer whose words an earlier
+    /// bidirectional layer has changed.
+    keys: Vec<Option<KeyValues>>,
+}
+
+impl LanguageCache {
+    /// The episodes `rows` (repeats allowed), in that order: `[R, ...]`.
+    pub fn select(&self, rows: Tensor<1, Int>) -> LanguageCache {
+        LanguageCache {
+            words: self.words.clone().select(0, rows.clone()),
+            mask: self.mask.clone().select(0, rows.clone()),
+            bias: self.bias.clone().select(0, rows.clone()),
+            keys: self
+                .keys
+                .iter()
+                .map(|k| k.as_ref().map(|k| k.select(rows.clone())))
+                .collect(),
+        }
+    }
 }
 
 pub struct StepOutput {
@@ -229,20 +271,47 @@ impl Agent {
         self.pano.forward(views, angles, nav)
     }
 
+    /// Words `[B, L, D]` and their mask `[B, L]` -> the cache every step of the episodes reads.
+    pub fn prepare_language(&self, words: Tensor<3>, mask: Tensor<2, Bool>) -> LanguageCache {
+        let mut fixed = true;
+        let keys = self
+            .cross
+            .iter()
+            .map(|layer| {
+                let k = fixed.then(|| layer.word_keys(words.clone()));
+                fixed &= layer.lang_cross.is_none();
+                k
+            })
+            .collect();
+        LanguageCache {
+            bias: key_mask_bias(mask.clone()),
+            words,
+            mask,
+            keys,
+        }
+    }
+
+    /// One step (Sec. 3.2, Fig. 4) with the language prepared on the spot.
     pub fn step(&self, x: StepInput) -> StepOutput {
+        let lang = self.prepare_language(x.words, x.word_mask);
+        self.step_map(&lang, x.map)
+    }
+
+    /// One step over `lang` (one row per row of `x`): node tokens, `n_x` cross-modal layers
+    /// and the heads.
+    pub fn step_map(&self, lang: &LanguageCache, x: MapInput) -> StepOutput {
         let mut h = self
             .nodes
             .forward(x.node_visual, x.node_location, x.node_steps);
-        let mut words = x.words;
+        let mut words = lang.words.clone();
         let mut cross_attn = Vec::with_capacity(self.cross.len());
-        for layer in &self.cross {
-            let o = layer.forward(
-                h,
+        for (layer, cached) in self.cross.iter().zip(&lang.keys) {
+            let ctx = WordContext {
                 words,
-                x.word_mask.clone(),
-                x.node_mask.clone(),
-                x.distances.clone(),
-            );
+                bias: lang.bias.clone(),
+                cached: cached.as_ref(),
+            };
+            let o = layer.forward_with(h, ctx, x.node_mask.clone(), x.distances.clone());
             h = o.nodes;
             words = o.words;
             cross_attn.push(o.cross_attn);

@@ -59,7 +59,36 @@ pub fn key_mask_bias(mask: Tensor<2, Bool>) -> Tensor<4> {
         .reshape([b, 1, 1, m])
 }
 
+/// Keys and values of a context, in head layout `[B, h, M, D / h]`: computed once for words
+/// that stay fixed over an episode ([`crate::agent::LanguageCache`]) and reused at every step.
+#[derive(Clone, Debug)]
+pub struct KeyValues {
+    pub keys: Tensor<4>,
+    pub values: Tensor<4>,
+}
+
+impl KeyValues {
+    /// The rows `rows` of the batch: `[R, h, M, dk]`.
+    pub fn select(&self, rows: Tensor<1, Int>) -> KeyValues {
+        KeyValues {
+            keys: self.keys.clone().select(0, rows.clone()),
+            values: self.values.clone().select(0, rows),
+        }
+    }
+}
+
 impl Attention {
+    /// `[B, M, D]` -> the context's keys and values `[B, h, M, D / h]`.
+    pub fn key_values(&self, ctx: Tensor<3>) -> KeyValues {
+        let [b, m, d] = ctx.dims();
+        let h = self.n_heads;
+        let heads = |t: Tensor<3>| t.reshape([b, m, h, d / h]).swap_dims(1, 2);
+        KeyValues {
+            keys: heads(self.key.forward(ctx.clone())),
+            values: heads(self.value.forward(ctx)),
+        }
+    }
+
     /// `x`: queries `[B, N, D]`; `ctx`: keys/values `[B, M, D]`; `bias`: added to the scores,
     /// broadcast to `[B, h, N, M]`. Returns the output `[B, N, D]` (before any residual) and
     /// the attention probabilities `[B, h, N, M]`.
@@ -69,21 +98,30 @@ impl Attention {
         ctx: Tensor<3>,
         bias: Option<Tensor<4>>,
     ) -> (Tensor<3>, Tensor<4>) {
+        let kv = self.key_values(ctx);
+        self.attend(x, &kv, bias)
+    }
+
+    /// [`Attention::forward`] over precomputed keys and values.
+    pub fn attend(
+        &self,
+        x: Tensor<3>,
+        kv: &KeyValues,
+        bias: Option<Tensor<4>>,
+    ) -> (Tensor<3>, Tensor<4>) {
         let [b, n, d] = x.dims();
-        let m = ctx.dims()[1];
         let h = self.n_heads;
         let dk = d / h;
-        let heads = |t: Tensor<3>, len: usize| t.reshape([b, len, h, dk]).swap_dims(1, 2);
-        let q = heads(self.query.forward(x), n);
-        let k = heads(self.key.forward(ctx.clone()), m);
-        let v = heads(self.value.forward(ctx), m);
-        let mut scores = q.matmul(k.transpose()).div_scalar((dk as f32).sqrt());
+        let q = self.query.forward(x).reshape([b, n, h, dk]).swap_dims(1, 2);
+        let mut scores = q
+            .matmul(kv.keys.clone().transpose())
+            .div_scalar((dk as f32).sqrt());
         if let Some(bias) = bias {
             scores = scores + bias;
         }
         let probs = softmax(scores, 3);
         let out = crate::dropout::dropout(&self.dropout, probs.clone())
-            .matmul(v)
+            .matmul(kv.values.clone())
             .swap_dims(1, 2)
             .reshape([b, n, d]);
         (self.output.forward(out), probs)

@@ -7,7 +7,7 @@
 //! so it never changes the output and its gradient is exactly zero (a test checks that every
 //! parameter learns).
 
-use crate::attention::{key_mask_bias, Attention, AttentionConfig};
+use crate::attention::{key_mask_bias, Attention, AttentionConfig, KeyValues};
 use crate::layer::{feed_forward, Activation};
 use burn::module::{Module, Param};
 use burn::nn::{Dropout, DropoutConfig, LayerNorm, LayerNormConfig, Linear, LinearConfig};
@@ -86,6 +86,17 @@ pub struct CrossModalOutput {
     pub cross_attn: Tensor<4>,
 }
 
+/// The words a cross-modal layer attends to: their states, their key mask as an additive
+/// bias and, when they are fixed for the episode, their precomputed keys and values.
+pub struct WordContext<'a> {
+    /// `[B, L, D]`
+    pub words: Tensor<3>,
+    /// `[B, 1, 1, L]` from [`key_mask_bias`].
+    pub bias: Tensor<4>,
+    /// This layer's word keys and values `[B, h, L, dk]` (see [`CrossModalLayer::word_keys`]).
+    pub cached: Option<&'a KeyValues>,
+}
+
 impl CrossModalLayer {
     /// `nodes`: `[B, N, D]`; `words`: `[B, L, D]`; `word_mask`: `[B, L]`; `node_mask`:
     /// `[B, N]` (true = a real node); `distances`: pairwise map distances `[B, N, N]` (metres).
@@ -97,10 +108,38 @@ impl CrossModalLayer {
         node_mask: Tensor<2, Bool>,
         distances: Tensor<3>,
     ) -> CrossModalOutput {
+        let ctx = WordContext {
+            words,
+            bias: key_mask_bias(word_mask),
+            cached: None,
+        };
+        self.forward_with(nodes, ctx, node_mask, distances)
+    }
+
+    /// The node->word attention's keys and values of `words` `[B, L, D]`: constant over an
+    /// episode unless an earlier layer updates the words (`bidirectional`).
+    pub fn word_keys(&self, words: Tensor<3>) -> KeyValues {
+        self.cross.key_values(words)
+    }
+
+    /// [`CrossModalLayer::forward`] with the words as a [`WordContext`].
+    pub fn forward_with(
+        &self,
+        nodes: Tensor<3>,
+        ctx: WordContext<'_>,
+        node_mask: Tensor<2, Bool>,
+        distances: Tensor<3>,
+    ) -> CrossModalOutput {
         let [b, n, _] = nodes.dims();
-        let (c, cross_attn) =
-            self.cross
-                .forward(nodes.clone(), words.clone(), Some(key_mask_bias(word_mask)));
+        let WordContext {
+            words,
+            bias,
+            cached,
+        } = ctx;
+        let (c, cross_attn) = match cached {
+            Some(kv) => self.cross.attend(nodes.clone(), kv, Some(bias)),
+            None => self.cross.forward(nodes.clone(), words.clone(), Some(bias)),
+        };
         let x = self
             .cross_norm
             .forward(nodes + crate::dropout::dropout(&self.dropout, c));

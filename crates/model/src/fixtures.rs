@@ -1,6 +1,6 @@
 //! Deterministic random inputs of the right shapes, for tests and `bench model`.
 
-use crate::agent::{AgentConfig, ObjectTokens, StepInput};
+use crate::agent::{AgentConfig, MapInput, ObjectTokens, StepInput};
 use crate::heads::{OBJECT_CATEGORIES, OBJECT_GEOMETRY_DIM};
 use crate::node::LOCATION_DIM;
 use burn::prelude::*;
@@ -88,13 +88,15 @@ pub fn step_input(
     StepInput {
         words,
         word_mask,
-        node_visual: Tensor::random([b, n, d], normal, device),
-        node_location: Tensor::random([b, n, LOCATION_DIM], normal, device),
-        node_steps: Tensor::from_data(TensorData::new(steps, [b, n]), device),
-        node_mask: Tensor::from_data(TensorData::new(node_mask, [b, n]), device),
-        allowed: Tensor::from_data(TensorData::new(allowed, [b, n]), device),
-        distances: Tensor::random([b, n, n], Distribution::Uniform(0.0, 10.0), device),
-        current: Tensor::from_data(TensorData::new(current, [b, n]), device),
-        objects,
+        map: MapInput {
+            node_visual: Tensor::random([b, n, d], normal, device),
+            node_location: Tensor::random([b, n, LOCATION_DIM], normal, device),
+            node_steps: Tensor::from_data(TensorData::new(steps, [b, n]), device),
+            node_mask: Tensor::from_data(TensorData::new(node_mask, [b, n]), device),
+            allowed: Tensor::from_data(TensorData::new(allowed, [b, n]), device),
+            distances: Tensor::random([b, n, n], Distribution::Uniform(0.0, 10.0), device),
+            current: Tensor::from_data(TensorData::new(current, [b, n]), device),
+            objects,
+        },
     }
 }

@@ -25,6 +25,6 @@ pub mod node;
 pub mod pano;
 pub mod tokenizer;
 
-pub use agent::{Agent, AgentConfig, StepInput, StepOutput};
+pub use agent::{Agent, AgentConfig, LanguageCache, MapInput, StepInput, StepOutput};
 pub use device::DeviceKind;
 pub use error::{ModelError, Result};

@@ -30,10 +30,10 @@ fn logits(agent: &me_model::Agent, c: &AgentConfig, dev: &Device) -> Vec<f32> {
     // Same seed for the random features of both calls.
     burn::tensor::Tensor::<1>::zeros([1], dev);
     let mut input = step_input(c, shape, words, mask, dev);
-    input.node_visual = input.node_visual.zeros_like().add_scalar(0.5);
-    input.node_location = input.node_location.zeros_like().add_scalar(0.1);
-    input.distances = input.distances.zeros_like().add_scalar(2.0);
-    input.objects = None;
+    input.map.node_visual = input.map.node_visual.zeros_like().add_scalar(0.5);
+    input.map.node_location = input.map.node_location.zeros_like().add_scalar(0.1);
+    input.map.distances = input.map.distances.zeros_like().add_scalar(2.0);
+    input.map.objects = None;
     agent.step(input).logits.into_data().try_to_vec().unwrap()
 }
 

@@ -85,7 +85,7 @@ fn step_shapes_and_masked_nodes_get_zero_probability() {
     let (ids, wmask) = word_batch(50, shape.b, shape.l, &dev);
     let words = agent.encode_language(ids, wmask.clone());
     let input = step_input(&c, shape, words, wmask.clone(), &dev);
-    let allowed: Vec<bool> = input.allowed.clone().into_data().try_to_vec().unwrap();
+    let allowed: Vec<bool> = input.map.allowed.clone().into_data().try_to_vec().unwrap();
     let wm: Vec<bool> = wmask.into_data().try_to_vec().unwrap();
     let out = agent.step(input);
     assert_eq!(out.logits.dims(), [4, 7]);
@@ -134,7 +134,7 @@ fn object_names_move_the_grounding_logits_only_for_real_objects() {
     let words = agent.encode_language(ids, wmask.clone());
     let run = |scale: f32| {
         let mut input = step_input(&c, shape, words.clone(), wmask.clone(), &dev);
-        let objects = input.objects.as_mut().unwrap();
+        let objects = input.map.objects.as_mut().unwrap();
         let names: Vec<f32> = (0..2 * 4 * 6).map(|k| scale * (k % 5) as f32).collect();
         objects.names = Some(Tensor::from_data(TensorData::new(names, [2, 4, 6]), &dev));
         let mask: Vec<bool> = objects.mask.clone().into_data().try_to_vec().unwrap();
@@ -190,4 +190,38 @@ fn ndarray_and_flex_agree() {
     assert!(worst < 1e-4, "ndarray vs flex: {worst}");
     assert_eq!(DeviceKind::parse("flex"), Some(DeviceKind::Flex));
     assert_eq!(DeviceKind::parse("cuda"), None);
+}
+
+/// The language cache of a batch, with rows picked per step, gives the step that encodes the
+/// picked rows' words afresh (plain and bidirectional layers).
+#[test]
+fn language_cache_rows_equal_fresh_words() {
+    let dev = device();
+    for c in [small(), small().with_bidirectional(true)] {
+        let agent = c.init(&dev);
+        let (ids, wmask) = word_batch(50, 3, 9, &dev);
+        let words = agent.encode_language(ids, wmask.clone());
+        let rows = [2i64, 0, 0, 1];
+        let pick = || Tensor::<1, Int>::from_data(TensorData::new(rows.to_vec(), [4]), &dev);
+        let shape = StepShape {
+            b: 4,
+            n: 6,
+            l: 9,
+            o: 0,
+        };
+        let fresh = step_input(
+            &c,
+            shape,
+            words.clone().select(0, pick()),
+            wmask.clone().select(0, pick()),
+            &dev,
+        );
+        let map = fresh.map.clone();
+        let lang = agent.prepare_language(words, wmask).select(pick());
+        let a = to_vec(agent.step(fresh).logits);
+        let b = to_vec(agent.step_map(&lang, map).logits);
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-5, "{x} vs {y}");
+        }
+    }
 }

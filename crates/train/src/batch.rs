@@ -5,10 +5,9 @@ use crate::map::MapTokens;
 use burn::prelude::*;
 use burn::tensor::{Bool, TensorData};
 use me_model::node::LOCATION_DIM;
-use me_model::StepInput;
+use me_model::{MapInput, StepInput};
 
-/// Pads the maps to the largest token count `N`: padding tokens are masked out of attention
-/// (`node_mask`) and of the policy (`allowed`). `words`: `[B, L, D]`, `word_mask`: `[B, L]`.
+/// [`map_input`] with the words `[B, L, D]` and their mask `[B, L]`.
 pub fn step_input(
     maps: &[MapTokens],
     dim: usize,
@@ -16,6 +15,17 @@ pub fn step_input(
     word_mask: Tensor<2, Bool>,
     device: &Device,
 ) -> StepInput {
+    StepInput {
+        words,
+        word_mask,
+        map: map_input(maps, dim, device),
+    }
+}
+
+/// Pads the maps to the largest token count `N`: padding tokens are masked out of attention
+/// (`node_mask`) and of the policy (`allowed`). The visual embeddings are the maps' own
+/// (host values, no gradient).
+pub fn map_input(maps: &[MapTokens], dim: usize, device: &Device) -> MapInput {
     let b = maps.len();
     let n = maps.iter().map(|m| m.nodes.len()).max().unwrap_or(1);
     let mut visual = vec![0.0f32; b * n * dim];
@@ -40,9 +50,7 @@ pub fn step_input(
     }
     let f = |v: Vec<f32>, s: [usize; 3]| Tensor::<3>::from_data(TensorData::new(v, s), device);
     let bool2 = |v: Vec<bool>| Tensor::<2, Bool>::from_data(TensorData::new(v, [b, n]), device);
-    StepInput {
-        words,
-        word_mask,
+    MapInput {
         node_visual: f(visual, [b, n, dim]),
         node_location: f(location, [b, n, LOCATION_DIM]),
         node_steps: Tensor::from_data(TensorData::new(steps, [b, n]), device),
@@ -70,10 +78,16 @@ mod tests {
         let d = c.hidden();
         let v = |x: f32| vec![x; d];
         let mut small = TopoMap::new(d);
-        small.visit(&g, 0, &v(1.0), &[(1, &v(0.5))]);
+        small.visit(&g, 0, 0, &v(1.0), &[(1, 0, &v(0.5))]);
         let mut big = TopoMap::new(d);
-        big.visit(&g, 0, &v(1.0), &[(1, &v(0.5))]);
-        big.visit(&g, 1, &v(2.0), &[(0, &v(0.1)), (2, &v(0.2)), (5, &v(0.3))]);
+        big.visit(&g, 0, 0, &v(1.0), &[(1, 0, &v(0.5))]);
+        big.visit(
+            &g,
+            1,
+            1,
+            &v(2.0),
+            &[(0, 1, &v(0.1)), (2, 2, &v(0.2)), (5, 3, &v(0.3))],
+        );
         let maps = [small.tokens(&g, 0, 0.0, 32), big.tokens(&g, 1, 0.0, 32)];
         assert_eq!((maps[0].nodes.len(), maps[1].nodes.len()), (3, 5));
         #[allow(deprecated)]
@@ -82,13 +96,19 @@ mod tests {
         let (ids, mask) = word_batch(30, 2, 6, &dev);
         let words = agent.encode_language(ids, mask.clone());
         let input = step_input(&maps, d, words, mask, &dev);
-        assert_eq!(input.node_visual.dims(), [2, 5, d]);
-        let nm: Vec<bool> = input.node_mask.clone().into_data().try_to_vec().unwrap();
+        assert_eq!(input.map.node_visual.dims(), [2, 5, d]);
+        let nm: Vec<bool> = input
+            .map
+            .node_mask
+            .clone()
+            .into_data()
+            .try_to_vec()
+            .unwrap();
         assert_eq!(
             nm,
             vec![true, true, true, false, false, true, true, true, true, true]
         );
-        let cur: Vec<f32> = input.current.clone().into_data().try_to_vec().unwrap();
+        let cur: Vec<f32> = input.map.current.clone().into_data().try_to_vec().unwrap();
         assert_eq!(cur, vec![0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
         let out = agent.step(input);
         let p: Vec<f32> = softmax(out.logits, 1).into_data().try_to_vec().unwrap();

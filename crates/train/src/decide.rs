@@ -1,248 +1,245 @@
-//! One decision of Algorithm 1 for every deciding episode of a batch: a batched model step,
-//! then per episode the mode gate, the local-goal search or the exploration choice (teacher,
-//! sample or argmax), and the plan to walk.
+//! One decision of Algorithm 1 for every deciding episode of a batch: a forward-only model
+//! step, then per episode the mode gate, the local-goal search or the exploration choice
+//! (teacher, sample or argmax) as a [`Choice`], which the episode's [`Walk`] applies. The
+//! decision's inputs and labels are recorded for the batched training pass.
 
-use crate::batch::step_input;
-use crate::error::{Result, TrainError};
+use crate::batch::map_input;
+use crate::error::Result;
 use crate::expert::teacher_token;
 use crate::exploit::{local_goal, ExploitPolicy, GoalContext};
-use crate::grounding::{node_objects, object_tokens, NodeObjects};
+use crate::grounding::{node_objects, object_tokens};
 use crate::map::MapTokens;
 use crate::record::{Mode, StepRecord};
-use crate::rollout::{host, word_mask, DecisionStep, Drive, EpState, RolloutOptions};
+use crate::rollout::{DecisionStep, Drive, Looper};
 use crate::setup::EpisodeInfo;
-use crate::spectra::NodeSpectra;
-use burn::prelude::*;
+use crate::tensors::{host, indices};
+use crate::walk::{Choice, Walk};
 use burn::tensor::activation::softmax;
-use burn::tensor::TensorData;
 use me_env::batch::{BatchEnv, Observation};
 use me_env::names::NameEmbeddings;
-use me_model::Agent;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-/// One batched model step for the deciding episodes, then each one's choice.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn decide(
-    agent: &Agent,
-    env: &BatchEnv,
-    infos: &[EpisodeInfo],
-    spectra: &NodeSpectra,
-    opts: RolloutOptions<'_>,
-    rng: &mut ChaCha8Rng,
-    device: &Device,
-    obs: &[Observation],
-    active: &[usize],
-    deciders: &[usize],
-    st: &mut [EpState],
-    words: &Tensor<3>,
-    words_len: &[usize],
-    l: usize,
-    fresh_rows: &[Option<usize>],
-    fresh_emb: &Option<Tensor<3>>,
-    dim: usize,
-    max_embed: usize,
-) -> Result<DecisionStep> {
-    let rows: Vec<usize> = deciders.iter().map(|&k| active[k]).collect();
-    let tokens: Vec<MapTokens> = deciders
-        .iter()
-        .map(|&k| {
-            let i = active[k];
-            st[i]
-                .map
-                .tokens(env.graph(i), obs[k].node, obs[k].heading, max_embed)
-        })
-        .collect();
-    let idx = |v: &[usize]| {
-        Tensor::<1, Int>::from_data(
-            TensorData::new(v.iter().map(|&x| x as i64).collect::<Vec<_>>(), [v.len()]),
-            device,
-        )
-    };
-    let w = words.clone().select(0, idx(&rows));
-    let lens: Vec<usize> = rows.iter().map(|&i| words_len[i]).collect();
-    let mut input = step_input(&tokens, dim, w, word_mask(&lens, l, device), device);
-    let objects: Vec<NodeObjects> = deciders
-        .iter()
-        .filter(|_| opts.ground)
-        .map(|&k| node_objects(&obs[k], opts.names))
-        .collect();
-    input.objects = opts
-        .ground
-        .then(|| object_tokens(&objects, opts.names.map(NameEmbeddings::dim), device));
+/// The model's outputs at one decision, on the host; per row.
+struct HostOutputs {
+    /// `[R, N]` exploration probabilities.
+    probs: Vec<f32>,
+    width: usize,
+    p_explore: Vec<f32>,
+    progress: Vec<f32>,
+    /// `[R, O]` object logits and `O`, with grounding.
+    objects: Option<(usize, Vec<f32>)>,
+}
 
-    // The panorama encoder learns through this step's fresh views: the current node's
-    // embedding is their mean and each candidate's running mean holds its view with weight
-    // 1 / seen. `S @ (v - detach(v))` adds exactly those paths: zero in value, the right
-    // gradient. `tn`: the padded token count N of this step.
-    let tn = tokens.iter().map(|t| t.nodes.len()).max().unwrap_or(1);
-    if let Some(views) = fresh_emb {
-        let n = rows.len();
-        let mut sel = vec![0.0f32; n * tn * 36];
-        let mut pick = vec![0usize; n];
-        for (r, (&k, tok)) in deciders.iter().zip(&tokens).enumerate() {
-            let Some(row) = fresh_rows[k] else { continue };
-            pick[r] = row;
-            let m = &st[active[k]].map;
-            let base = r * tn * 36;
-            sel[base + tok.current * 36..base + (tok.current + 1) * 36].fill(1.0 / 36.0);
-            for c in &obs[k].candidates {
-                let (Some(j), Some(mn)) = (
-                    tok.nodes.iter().position(|&x| x == Some(c.node)),
-                    m.node(c.node),
-                ) else {
-                    continue;
-                };
-                if !mn.visited && mn.seen() > 0 {
-                    sel[base + j * 36 + c.view_index] += 1.0 / mn.seen() as f32;
+/// The deciding rows of one step: who they are and what they see.
+pub(crate) struct Deciders<'a> {
+    /// Episode index of each row.
+    pub rows: Vec<usize>,
+    pub obs: Vec<&'a Observation>,
+}
+
+impl Looper<'_> {
+    /// One decision for every row of `d`: the model step (none for the teacher, whose
+    /// choices do not depend on it), each row's [`Choice`] applied to its walk.
+    pub(crate) fn decide(
+        &self,
+        env: &BatchEnv,
+        d: Deciders<'_>,
+        walks: &mut [Walk],
+        rng: &mut ChaCha8Rng,
+    ) -> Result<DecisionStep> {
+        let tokens: Vec<MapTokens> = d
+            .rows
+            .iter()
+            .zip(&d.obs)
+            .map(|(&i, o)| {
+                walks[i]
+                    .map
+                    .tokens(env.graph(i), o.node, o.heading, self.max_embed)
+            })
+            .collect();
+        let objects: Vec<_> = d
+            .obs
+            .iter()
+            .filter(|_| self.opts.ground)
+            .map(|o| node_objects(o, self.opts.names))
+            .collect();
+        let outs = self.model_outputs(&d.rows, &tokens, &objects);
+        let mut step = DecisionStep::with_capacity(d.rows.len());
+        for (r, (&i, o)) in d.rows.iter().zip(&d.obs).enumerate() {
+            let (g, info, here) = (env.graph(i), &self.infos[i], o.node);
+            let tok = &tokens[r];
+            let walk = &mut walks[i];
+            let expert = (!info.goals.is_empty()).then(|| teacher_token(g, tok, here, &info.goals));
+            let (p_explore, progress) = outs
+                .as_ref()
+                .map_or((1.0, 0.0), |h| (h.p_explore[r], h.progress[r]));
+            let mut object_target = None;
+            if let Some(objs) = objects.get(r) {
+                if let Some((width, ol)) = outs.as_ref().and_then(|h| h.objects.as_ref()) {
+                    if !objs.is_empty() {
+                        let best = argmax(&ol[r * width..r * width + objs.len()]);
+                        walk.object = Some((here, objs.ids[best].clone()));
+                    }
+                }
+                if info.goals.contains(&here) {
+                    object_target = info.target_object.as_deref().and_then(|t| objs.index_of(t));
                 }
             }
+            walk.note_progress(here, progress);
+            let record = StepRecord {
+                t: walk.moves,
+                viewpoint: g.id(here).to_string(),
+                mode: Mode::Explore,
+                p_explore,
+                progress,
+                target: None,
+                goal_score: None,
+            };
+            let probs = outs.as_ref().map_or(&[][..], |h| {
+                &h.probs[r * h.width..r * h.width + tok.nodes.len()]
+            });
+            let choice = self.choose(
+                ChoiceInputs {
+                    walk,
+                    info,
+                    env,
+                    episode: i,
+                    obs: o,
+                    tokens: tok,
+                    probs,
+                    p_explore,
+                    expert,
+                },
+                rng,
+            );
+            step.taken.push(match choice {
+                Choice::Explore { token, .. } => Some(token),
+                _ => None,
+            });
+            walk.apply(choice, here, record, |v| g.id(v).to_string())?;
+            step.rows.push(i);
+            step.expert.push(expert);
+            step.on_path.push(info.path.contains(&here));
+            step.goal_distance.push(info.goal_distance(g, here));
+            step.words.push(info.tokens.len());
+            step.object_target.push(object_target);
         }
-        let e = views.clone().select(0, idx(&pick));
-        let s = Tensor::<3>::from_data(TensorData::new(sel, [n, tn, 36]), device);
-        input.node_visual = input.node_visual + s.matmul(e.clone() - e.detach());
+        step.tokens = tokens;
+        step.objects = objects;
+        Ok(step)
     }
-    let out = agent.step(input);
-    let probs = host(softmax(out.logits.clone(), 1));
 
-    let p_explore = host(out.p_explore());
-    let progress = host(out.progress.clone());
-    let object_logits = out
-        .object_logits
-        .as_ref()
-        .map(|o| (o.dims()[1], host(o.clone())));
-    let mut object_target = vec![None; rows.len()];
-    let mut expert = Vec::with_capacity(rows.len());
-    let mut taken = Vec::with_capacity(rows.len());
-    let mut on_path = Vec::with_capacity(rows.len());
-    let mut goal_distance = Vec::with_capacity(rows.len());
-    for (r, (&k, tok)) in deciders.iter().zip(&tokens).enumerate() {
-        let i = active[k];
-        let g = env.graph(i);
-        let info = &infos[i];
-        let here = obs[k].node;
-        let s = &mut st[i];
-        let e = (!info.goals.is_empty()).then(|| teacher_token(g, tok, here, &info.goals));
-        expert.push(e);
-        on_path.push(info.path.contains(&here));
-        goal_distance.push(info.goal_distance(g, here));
-        if let (Some((width, ol)), Some(objs)) = (&object_logits, objects.get(r)) {
-            if !objs.is_empty() {
-                let best = argmax(&ol[r * width..r * width + objs.len()]);
-                s.object = Some((here, objs.ids[best].clone()));
-            }
-            if info.goals.contains(&here) {
-                object_target[r] = info.target_object.as_deref().and_then(|t| objs.index_of(t));
-            }
+    /// The forward-only step of the deciding rows (`None` when the teacher drives).
+    fn model_outputs(
+        &self,
+        rows: &[usize],
+        tokens: &[MapTokens],
+        objects: &[crate::grounding::NodeObjects],
+    ) -> Option<HostOutputs> {
+        let model = self.model.as_ref()?;
+        let mut input = map_input(tokens, self.dim, self.device);
+        input.objects = self.opts.ground.then(|| {
+            object_tokens(
+                objects,
+                self.opts.names.map(NameEmbeddings::dim),
+                self.device,
+            )
+        });
+        let lang = model.language.select(indices(rows, self.device));
+        let out = model.agent.step_map(&lang, input);
+        Some(HostOutputs {
+            width: out.logits.dims()[1],
+            probs: host(softmax(out.logits.clone(), 1)),
+            p_explore: host(out.p_explore()),
+            progress: host(out.progress.clone()),
+            objects: out.object_logits.map(|o| (o.dims()[1], host(o))),
+        })
+    }
+
+    /// One row's choice (Algorithm 1): the forced stop; else, when the mode gate opens
+    /// (`P_explore < 0.5`, not right after an exploitation, not under the teacher), the
+    /// policy's local goal; else the exploration token of the drive.
+    fn choose(&self, x: ChoiceInputs<'_>, rng: &mut ChaCha8Rng) -> Choice {
+        if x.walk.forced {
+            return Choice::Forced;
         }
-        match s.progress.iter_mut().find(|(v, _)| *v == here) {
-            Some(p) => p.1 = progress[r],
-            None => s.progress.push((here, progress[r])),
-        }
-        let mut step = StepRecord {
-            t: s.moves,
-            viewpoint: g.id(here).to_string(),
-            mode: Mode::Explore,
-            p_explore: p_explore[r],
-            progress: progress[r],
-            target: None,
-            goal_score: None,
-        };
-        if s.forced {
-            s.stop = true;
-            s.record.stopped = false;
-            taken.push(None);
-            s.record.steps.push(step);
-            continue;
-        }
-        let gated = !matches!(opts.drive, Drive::Teacher { .. })
-            && opts.exploit != ExploitPolicy::None
-            && !s.after_exploit
-            && p_explore[r] < 0.5;
-        let row = &probs[r * tn..r * tn + tok.nodes.len()];
-        let goal = if gated {
-            let explore: Vec<(usize, f32)> = (1..tok.nodes.len())
-                .filter(|&j| tok.allowed[j])
-                .filter_map(|j| Some((tok.nodes[j]?, row[j])))
+        let exploit = self.opts.exploit;
+        let gated = !matches!(self.opts.drive, Drive::Teacher { .. })
+            && exploit != ExploitPolicy::None
+            && !x.walk.after_exploit
+            && x.p_explore < 0.5;
+        if gated {
+            let explore: Vec<(usize, f32)> = (1..x.tokens.nodes.len())
+                .filter(|&j| x.tokens.allowed[j])
+                .filter_map(|j| Some((x.tokens.nodes[j]?, x.probs[j])))
                 .collect();
             let ctx = GoalContext {
-                graph: g,
-                map: &s.map,
-                start: info.start,
-                current: here,
-                progress: &s.progress,
-                spectra: spectra.get(&obs[k].scan).map_or(&[], |v| v.as_slice()),
-                references: &info.references,
-                chosen: &s.chosen,
-                goals: &info.goals,
+                graph: x.env.graph(x.episode),
+                map: &x.walk.map,
+                start: x.info.start,
+                current: x.obs.node,
+                progress: &x.walk.progress,
+                spectra: self.spectra.get(&x.obs.scan).map_or(&[], |v| v.as_slice()),
+                references: &x.info.references,
+                chosen: &x.walk.chosen,
+                goals: &x.info.goals,
                 explore: &explore,
             };
-            local_goal(opts.exploit, &ctx, rng)
-        } else {
-            None
-        };
-        let target = match goal {
-            Some(lg) => {
-                s.chosen.insert(lg.node);
-                s.after_exploit = true;
-                s.plan_counts = opts.exploit != ExploitPolicy::Jump;
-                step.mode = Mode::Exploit;
-                step.goal_score = Some(lg.score);
-                taken.push(None);
-                Some(lg.node)
-            }
-            None => {
-                s.after_exploit = false;
-                s.plan_counts = true;
-                let t = match opts.drive {
-                    Drive::Teacher { detour } => {
-                        let e = e.unwrap_or(0);
-                        let off: Vec<usize> = (1..tok.nodes.len())
-                            .filter(|&j| {
-                                tok.allowed[j]
-                                    && tok.nodes[j].is_some_and(|v| !info.path.contains(&v))
-                            })
-                            .collect();
-                        if e != 0 && !off.is_empty() && rng.gen::<f64>() < detour {
-                            off[rng.gen_range(0..off.len())]
-                        } else {
-                            e
-                        }
-                    }
-                    Drive::Sample => sample(row, rng),
-                    Drive::Argmax => argmax(row),
+            if let Some(lg) = local_goal(exploit, &ctx, rng) {
+                return Choice::Exploit {
+                    node: lg.node,
+                    score: lg.score,
+                    counts: exploit != ExploitPolicy::Jump,
                 };
-                taken.push(Some(t));
-                tok.nodes[t]
-            }
-        };
-        match target {
-            None => s.stop = true,
-            Some(v) => {
-                let path = s.map.shortest_path(here, v).ok_or_else(|| {
-                    TrainError::Invalid(format!("no path in the map to node {v}"))
-                })?;
-                s.plan = path.into_iter().skip(1).collect();
-                if s.plan.is_empty() {
-                    s.stop = true;
-                }
             }
         }
-        s.record.stopped = s.stop;
-        step.target = target.map(|v| g.id(v).to_string());
-        s.record.steps.push(step);
+        let token = match self.opts.drive {
+            Drive::Teacher { detour } => {
+                teacher_choice(x.tokens, x.expert.unwrap_or(0), &x.info.path, detour, rng)
+            }
+            Drive::Sample => sample(x.probs, rng),
+            Drive::Argmax => argmax(x.probs),
+        };
+        Choice::Explore {
+            token,
+            node: x.tokens.nodes[token],
+        }
     }
-    Ok(DecisionStep {
-        rows,
-        out,
-        tokens,
-        expert,
-        taken,
-        on_path,
-        goal_distance,
-        words: lens,
-        object_target,
-    })
+}
+
+/// What [`Looper::choose`] reads of one row.
+struct ChoiceInputs<'a> {
+    walk: &'a Walk,
+    info: &'a EpisodeInfo,
+    env: &'a BatchEnv,
+    episode: usize,
+    obs: &'a Observation,
+    tokens: &'a MapTokens,
+    /// The row's exploration probabilities over its tokens (empty under the teacher).
+    probs: &'a [f32],
+    p_explore: f32,
+    expert: Option<usize>,
+}
+
+/// The teacher's token: the expert's, or with probability `detour` (when the expert does not
+/// stop) a random allowed token off the ground-truth `path` (mode-selector demonstrations,
+/// DESIGN.md 5).
+pub fn teacher_choice(
+    tokens: &MapTokens,
+    expert: usize,
+    path: &[usize],
+    detour: f64,
+    rng: &mut ChaCha8Rng,
+) -> usize {
+    let off: Vec<usize> = (1..tokens.nodes.len())
+        .filter(|&j| tokens.allowed[j] && tokens.nodes[j].is_some_and(|v| !path.contains(&v)))
+        .collect();
+    if expert != 0 && !off.is_empty() && rng.gen::<f64>() < detour {
+        off[rng.gen_range(0..off.len())]
+    } else {
+        expert
+    }
 }
 
 /// Index of the largest probability (the first on ties).
@@ -267,4 +264,54 @@ pub fn sample(p: &[f32], rng: &mut ChaCha8Rng) -> usize {
         u -= x;
     }
     argmax(p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn tokens() -> MapTokens {
+        // stop, visited n0, current n1, observed n2 (on the path) and n5 (off it).
+        MapTokens {
+            nodes: vec![None, Some(0), Some(1), Some(2), Some(5)],
+            visual: vec![],
+            location: vec![],
+            steps: vec![0; 5],
+            allowed: vec![true, false, false, true, true],
+            distances: vec![],
+            current: 2,
+            sources: vec![vec![]; 5],
+        }
+    }
+
+    #[test]
+    fn the_teacher_detours_only_off_the_path_and_never_instead_of_stopping() {
+        let t = tokens();
+        let path = [0, 1, 2, 3];
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        assert_eq!(teacher_choice(&t, 3, &path, 0.0, &mut rng), 3);
+        assert_eq!(
+            teacher_choice(&t, 3, &path, 1.0, &mut rng),
+            4,
+            "n5 is the only detour"
+        );
+        assert_eq!(
+            teacher_choice(&t, 0, &path, 1.0, &mut rng),
+            0,
+            "a stop stays a stop"
+        );
+        let on_path_only = [0, 1, 2, 5];
+        assert_eq!(teacher_choice(&t, 3, &on_path_only, 1.0, &mut rng), 3);
+    }
+
+    #[test]
+    fn argmax_and_sample_by_hand() {
+        assert_eq!(argmax(&[0.1, 0.5, 0.5, 0.2]), 1, "the first of ties");
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        assert_eq!(sample(&[0.0, 1.0, 0.0], &mut rng), 1);
+        let draws: Vec<usize> = (0..400).map(|_| sample(&[0.25, 0.75], &mut rng)).collect();
+        let ones = draws.iter().filter(|&&x| x == 1).count();
+        assert!((250..350).contains(&ones), "{ones} of 400");
+    }
 }

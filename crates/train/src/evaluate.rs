@@ -5,7 +5,7 @@ use crate::error::Result;
 use crate::exploit::ExploitPolicy;
 use crate::language::WordCache;
 use crate::record::EpisodeRecord;
-use crate::rollout::{rollout, Drive, RolloutOptions};
+use crate::rollout::{rollout, Drive, RolloutInputs, RolloutOptions};
 use crate::setup::{EpisodeInfo, Setup};
 use crate::trainer::derived_seed;
 use burn::prelude::*;
@@ -74,16 +74,15 @@ pub fn evaluate(
             setup.features.clone(),
             eps.to_vec(),
         )?;
-        let r = rollout(
+        let x = RolloutInputs {
             agent,
-            &mut env,
-            inf,
-            &setup.spectra,
+            infos: inf,
+            spectra: &setup.spectra,
             language,
             opts,
-            &mut rng,
             device,
-        )?;
+        };
+        let r = rollout(x, &mut env, &mut rng)?;
         tick(eps.len());
         Ok((env.predictions(), r.records))
     };

@@ -1,17 +1,21 @@
-//! One worker's share of a training iteration (Sec. 3.4, DESIGN.md 5): the rollouts of its
-//! episodes (the teacher, then the sampled student for DAgger; the sampled rollout for A2C)
-//! and their objective, normalised by the whole batch so that the shards add up.
+//! One worker's share of a training iteration (Sec. 3.4, DESIGN.md 5), read top to bottom:
+//! the rollouts of its episodes, forward-only (the teacher, then the sampled student for
+//! DAgger; the sampled rollout for A2C); one batched pass with gradients over every recorded
+//! decision ([`crate::replay`]); their objective, normalised by the whole batch so that the
+//! shards add up. The rollouts decide without dropout; the batched pass trains with it.
 
 use crate::error::{Result, TrainError};
 use crate::language::WordCache;
 use crate::objective::{a2c_objective, dagger_objective, A2cSettings, Objective};
-use crate::rollout::{rollout, Drive, RolloutOptions};
+use crate::replay::{replay, Grouping};
+use crate::rollout::{rollout, Drive, Rollout, RolloutInputs, RolloutOptions};
 use crate::setup::{EpisodeInfo, Setup};
 use crate::trainer::derived_seed;
 use burn::prelude::*;
 use me_env::batch::BatchEnv;
+use me_env::names::NameEmbeddings;
 use me_env::Episode;
-use me_model::Agent;
+use me_model::{Agent, StepOutput};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde_json::{json, Value};
@@ -68,31 +72,40 @@ pub fn iteration(
                 .map_or(0.0, |g| i.goal_distance(g, i.start))
         })
         .collect();
-    // One rollout of the batch, driven by the teacher or the sampled student.
-    let roll = |drive: Drive, rng: &mut ChaCha8Rng| -> Result<crate::rollout::Rollout> {
+    // Rollouts run forward-only on the inner backend; the losses come from one batched pass.
+    let inner = device.clone().without_autodiff();
+    let forward = agent.valid();
+    let opts = RolloutOptions {
+        drive: Drive::Argmax,
+        exploit: t.exploit,
+        max_steps: t.max_steps,
+        ground: setup.grounds(),
+        names: setup.names.as_deref(),
+        feature_dropout: t.feature_dropout,
+    };
+    let roll = |drive: Drive, rng: &mut ChaCha8Rng| -> Result<Rollout> {
         let mut env = BatchEnv::new(
             setup.loaded.world.clone(),
             setup.features.clone(),
             eps.to_vec(),
         )?;
-        let opts = RolloutOptions {
-            drive,
-            exploit: t.exploit,
-            max_steps: t.max_steps,
-            ground: setup.grounds(),
-            names: setup.names.as_deref(),
-            feature_dropout: t.feature_dropout,
-        };
-        rollout(
-            agent,
-            &mut env,
+        let x = RolloutInputs {
+            agent: &forward,
             infos,
-            &setup.spectra,
+            spectra: &setup.spectra,
             language,
-            opts,
-            rng,
-            device,
-        )
+            opts: RolloutOptions { drive, ..opts },
+            device: &inner,
+        };
+        rollout(x, &mut env, rng)
+    };
+    // The model's outputs at every decision of `rolls`, with gradients.
+    let replayed = |rolls: &[&Rollout]| -> Vec<Vec<StepOutput>> {
+        let tokens: Vec<&[u32]> = infos.iter().map(|i| i.tokens.as_slice()).collect();
+        let (words, mask) = language.encode(agent, &tokens, device);
+        let lang = agent.prepare_language(words, mask);
+        let names = setup.names.as_deref().map(NameEmbeddings::dim);
+        replay(agent, &lang, rolls, names, Grouping::Batched)
     };
     let mut log = json!({ "iter": it + 1 });
     // (moves, episodes) of every rollout of the iteration, for throughput.
@@ -106,22 +119,22 @@ pub fn iteration(
         let teacher = roll(Drive::Teacher { detour: t.detour }, &mut rng)?;
         count(&teacher);
         log["train_sr"] = success_rate(eps, &teacher.final_distance).into();
-        let ot = dagger_objective(&teacher, &t.loss, &d0, b, device);
         // A zero-weight student is not rolled out at all (teacher forcing only).
-        let os = if t.student_weight > 0.0 && it >= t.student_from {
+        let student = if t.student_weight > 0.0 && it >= t.student_from {
             let s = roll(Drive::Sample, &mut rng)?;
             count(&s);
             log["train_sr"] = success_rate(eps, &s.final_distance).into();
-            dagger_objective(
-                &s,
-                t.student_loss.as_ref().unwrap_or(&t.loss),
-                &d0,
-                b,
-                device,
-            )
+            Some(s)
         } else {
             None
         };
+        let rolls: Vec<&Rollout> = std::iter::once(&teacher).chain(&student).collect();
+        let outs = replayed(&rolls);
+        let ot = dagger_objective(&teacher, &outs[0], &t.loss, &d0, b, device);
+        let os = student.as_ref().and_then(|s| {
+            let w = t.student_loss.as_ref().unwrap_or(&t.loss);
+            dagger_objective(s, &outs[1], w, &d0, b, device)
+        });
         match (ot, os) {
             (Some(a), Some(s)) => {
                 let mut parts = s.parts;
@@ -163,7 +176,8 @@ pub fn iteration(
             rules: &rules,
             weights: &t.loss,
         };
-        a2c_objective(&s, &settings, &d0, b, device)
+        let outs = replayed(&[&s]);
+        a2c_objective(&s, &outs[0], &settings, &d0, b, device)
             .ok_or_else(|| TrainError::Invalid("a rollout made no decision".into()))?
     };
     log["loss"] = json!(objective.parts);

@@ -6,7 +6,7 @@
 //! words a trained agent learnt from are the words it is evaluated on. The cache is shared
 //! by the data-parallel workers of an iteration (behind a lock).
 
-use crate::rollout::host;
+use crate::tensors::host;
 use burn::prelude::*;
 use burn::tensor::{Bool, TensorData};
 use me_model::tokenizer::TokenBatch;

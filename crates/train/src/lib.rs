@@ -4,8 +4,10 @@
 //! - [`setup`]: a run's world, features, tokenizer, architecture and spectra from its
 //!   [`config`]; [`views`]: panorama inputs; [`map`]: the topological map; [`batch`]: maps
 //!   padded into the model's step input.
-//! - [`rollout`] and [`decide`]: the agent loop (mode gate, exploration, exploitation by
-//!   [`exploit`], map paths walked edge by edge), leaving a [`record`] per episode.
+//! - [`rollout`], [`decide`] and [`walk`]: the agent loop, forward-only (mode gate, exploration,
+//!   exploitation by [`exploit`], map paths walked edge by edge), leaving a [`record`] per
+//!   episode and the decisions' inputs; [`replay`]: the batched training pass over them;
+//!   [`tensors`]: host <-> tensor helpers.
 //! - [`expert`] (DAgger labels), [`losses`], [`rl`] and [`objective`] (DAgger and A2C
 //!   objectives), [`iteration`] (one worker's rollouts and objective), [`workers`] (data
 //!   parallelism over the batch), [`optim`] (global-norm clipping, schedule), [`trainer`] (the loop),
@@ -38,11 +40,14 @@ pub mod objective;
 pub mod optim;
 pub mod plot;
 pub mod record;
+pub mod replay;
 pub mod rl;
 pub mod rollout;
 pub mod setup;
 pub mod spectra;
+pub mod tensors;
 pub mod trainer;
 pub mod views;
 pub mod viz;
+pub mod walk;
 pub mod workers;

@@ -22,8 +22,15 @@ pub struct MapNode {
     /// Visual embedding `[D]`: the panorama's once visited, else the mean of the candidate
     /// views it was seen in.
     pub embedding: Vec<f32>,
+    /// What `embedding` averages, as (panorama id, view) pairs: a visited node's panorama
+    /// ([`MEAN_VIEW`]), else the candidate views it was seen in. The batched training pass
+    /// rebuilds the embedding from these with gradients ([`crate::replay`]).
+    pub sources: Vec<(usize, usize)>,
     seen: usize,
 }
+
+/// The "view" of a source that stands for the mean of the panorama's 36 views.
+pub const MEAN_VIEW: usize = me_env::geometry::VIEWS;
 
 impl MapNode {
     /// Candidate views averaged into the embedding of an observed node.
@@ -60,6 +67,8 @@ pub struct MapTokens {
     pub distances: Vec<f32>,
     /// Token of the current node.
     pub current: usize,
+    /// `[N]` each token's [`MapNode::sources`] (none for the stop token).
+    pub sources: Vec<Vec<(usize, usize)>>,
 }
 
 impl TopoMap {
@@ -99,21 +108,23 @@ impl TopoMap {
             visited: false,
             last_visit: 0,
             embedding: vec![0.0; self.dim],
+            sources: Vec::new(),
             seen: 0,
         });
         self.index.insert(graph_node, self.nodes.len() - 1);
         self.nodes.len() - 1
     }
 
-    /// Records a visit to `node` with its panorama embedding `[D]` and, for each navigable
-    /// candidate, the embedding `[D]` of the view facing it. Edges to the candidates enter the
-    /// map with their straight-line lengths.
+    /// Records a visit to `node` with its panorama (recorded by the rollout as `pano`) and
+    /// embedding `[D]` and, for each navigable candidate, the view facing it and that view's
+    /// embedding `[D]`. Edges to the candidates enter the map with their straight-line lengths.
     pub fn visit(
         &mut self,
         g: &NavGraph,
         node: usize,
+        pano: usize,
         panorama: &[f32],
-        candidates: &[(usize, &[f32])],
+        candidates: &[(usize, usize, &[f32])],
     ) {
         assert_eq!(panorama.len(), self.dim, "panorama embedding width");
         self.step += 1;
@@ -122,7 +133,8 @@ impl TopoMap {
         n.visited = true;
         n.last_visit = self.step;
         n.embedding.copy_from_slice(panorama);
-        for &(c, view) in candidates {
+        n.sources = vec![(pano, MEAN_VIEW)];
+        for &(c, view_index, view) in candidates {
             let j = self.slot(c);
             let len = distance(g.position(node), g.position(c));
             self.edges.insert((i.min(j), i.max(j)), len);
@@ -130,6 +142,7 @@ impl TopoMap {
             if !m.visited {
                 // Running mean of the views it was seen in.
                 m.seen += 1;
+                m.sources.push((pano, view_index));
                 let k = m.seen as f32;
                 for (e, &v) in m.embedding.iter_mut().zip(view) {
                     *e += (v - *e) / k;
@@ -227,6 +240,7 @@ impl TopoMap {
             allowed: vec![true],
             distances: vec![0.0; t * t],
             current: 0,
+            sources: vec![Vec::new()],
         };
         for &i in &order {
             let m = &self.nodes[i];
@@ -241,6 +255,7 @@ impl TopoMap {
             let hp = hops[cur * n + i];
             out.nodes.push(Some(m.node));
             out.visual.extend_from_slice(&m.embedding);
+            out.sources.push(m.sources.clone());
             out.location.extend_from_slice(&[
                 rh.sin() as f32,
                 rh.cos() as f32,
@@ -288,8 +303,14 @@ mod tests {
     fn walked() -> (NavGraph, TopoMap) {
         let g = line_graph();
         let mut m = TopoMap::new(2);
-        m.visit(&g, 0, &e(10.0), &[(1, &e(1.0))]);
-        m.visit(&g, 1, &e(11.0), &[(0, &e(5.0)), (2, &e(2.0)), (5, &e(4.0))]);
+        m.visit(&g, 0, 0, &e(10.0), &[(1, 3, &e(1.0))]);
+        m.visit(
+            &g,
+            1,
+            1,
+            &e(11.0),
+            &[(0, 4, &e(5.0)), (2, 5, &e(2.0)), (5, 6, &e(4.0))],
+        );
         (g, m)
     }
 
@@ -303,12 +324,15 @@ mod tests {
         assert_eq!(m.node(0).unwrap().embedding, e(10.0));
         assert_eq!(m.node(1).unwrap().embedding, e(11.0));
         // n2 seen again, from n3: the running mean of the two views it was seen in.
-        m.visit(&g, 3, &e(13.0), &[(2, &e(4.0)), (4, &e(6.0))]);
+        m.visit(&g, 3, 2, &e(13.0), &[(2, 7, &e(4.0)), (4, 8, &e(6.0))]);
         assert_eq!(m.node(2).unwrap().embedding, e(3.0));
+        assert_eq!(m.node(2).unwrap().sources, vec![(1, 5), (2, 7)]);
         assert_eq!(m.node(4).unwrap().embedding, e(6.0));
         // Once visited, the panorama embedding replaces the mean.
-        m.visit(&g, 2, &e(12.0), &[(3, &e(9.0))]);
+        m.visit(&g, 2, 3, &e(12.0), &[(3, 9, &e(9.0))]);
         assert_eq!(m.node(2).unwrap().embedding, e(12.0));
+        assert_eq!(m.node(2).unwrap().sources, vec![(3, MEAN_VIEW)]);
+        assert_eq!(m.node(0).unwrap().sources, vec![(0, MEAN_VIEW)]);
         assert_eq!(m.node(3).unwrap().embedding, e(13.0));
     }
 
@@ -327,6 +351,12 @@ mod tests {
         assert_eq!(t.nodes, vec![None, Some(0), Some(1), Some(2), Some(5)]);
         assert_eq!(t.current, 2);
         assert_eq!(t.allowed, vec![true, false, false, true, true]);
+        assert_eq!(t.sources[0], vec![]);
+        assert_eq!(
+            t.sources[4],
+            vec![(1, 6)],
+            "n5, seen in view 6 of panorama 1"
+        );
         assert_eq!(t.steps, vec![0, 1, 2, 0, 0]);
         assert_eq!(
             &t.visual[..2],

@@ -3,7 +3,7 @@
 //! (mean-pooled, L2-normalised: sentence-transformers' MiniLM recipe). Made once per run.
 
 use crate::error::Result;
-use crate::rollout::host;
+use crate::tensors::host;
 use me_env::names::{distinct_names, name_text, NameEmbeddings};
 use me_env::objects::Annotations;
 use me_model::lang::{BertConfig, BertEncoder};

@@ -5,27 +5,18 @@
 use crate::config::LossWeights;
 use crate::losses::{correlation_loss, imitation_loss, mode_loss, progress_loss, progress_target};
 use crate::rl::{advantages, discounted_returns, episode_rewards};
-use crate::rollout::{host, DecisionStep, Rollout};
+use crate::rollout::{DecisionStep, Rollout};
+use crate::tensors::{floats, host, ints};
 use burn::prelude::*;
 use burn::tensor::activation::log_softmax;
-use burn::tensor::TensorData;
 use me_env::episode::SuccessRule;
+use me_model::StepOutput;
 use std::collections::BTreeMap;
 
 /// A scalar objective `[1]` and its terms (unweighted, for the log).
 pub struct Objective {
     pub total: Tensor<1>,
     pub parts: BTreeMap<String, f64>,
-}
-
-fn floats(v: Vec<f32>, device: &Device) -> Tensor<1> {
-    let n = v.len();
-    Tensor::from_data(TensorData::new(v, [n]), device)
-}
-
-fn ints(v: Vec<i64>, device: &Device) -> Tensor<1, Int> {
-    let n = v.len();
-    Tensor::from_data(TensorData::new(v, [n]), device)
 }
 
 struct Acc {
@@ -57,11 +48,18 @@ impl Acc {
 
 /// The mode, progress and correlation terms of one decision step, each a mean over its rows
 /// scaled by `rows / batch`.
-fn shared_terms(acc: &mut Acc, d: &DecisionStep, d0: &[f64], batch: usize, device: &Device) {
+fn shared_terms(
+    acc: &mut Acc,
+    d: &DecisionStep,
+    o: &StepOutput,
+    d0: &[f64],
+    batch: usize,
+    device: &Device,
+) {
     let n = d.rows.len();
     let frac = n as f32 / batch as f32;
     let gt = floats(d.on_path.iter().map(|&x| x as u8 as f32).collect(), device);
-    acc.add("mode", mode_loss(d.out.p_explore(), gt).mul_scalar(frac));
+    acc.add("mode", mode_loss(o.p_explore(), gt).mul_scalar(frac));
     let target = d
         .rows
         .iter()
@@ -70,9 +68,9 @@ fn shared_terms(acc: &mut Acc, d: &DecisionStep, d0: &[f64], batch: usize, devic
         .collect();
     acc.add(
         "progress",
-        progress_loss(d.out.progress.clone(), floats(target, device)).mul_scalar(frac),
+        progress_loss(o.progress.clone(), floats(target, device)).mul_scalar(frac),
     );
-    if let Some(attn) = d.out.cross_attn.last() {
+    if let Some(attn) = o.cross_attn.last() {
         let visited: Vec<Vec<usize>> = d
             .tokens
             .iter()
@@ -110,23 +108,30 @@ fn labelled_ce(
 }
 
 /// `L_IL` of the rows the expert labelled.
-fn imitation_term(d: &DecisionStep, batch: usize, device: &Device) -> Option<Tensor<1>> {
-    labelled_ce(&d.out.logits, &d.expert, batch, device)
+fn imitation_term(
+    d: &DecisionStep,
+    o: &StepOutput,
+    batch: usize,
+    device: &Device,
+) -> Option<Tensor<1>> {
+    labelled_ce(&o.logits, &d.expert, batch, device)
 }
 
 /// `L_OG` of the rows standing at a goal that shows the target object (REVERIE).
-fn grounding_term(d: &DecisionStep, batch: usize, device: &Device) -> Option<Tensor<1>> {
-    labelled_ce(
-        d.out.object_logits.as_ref()?,
-        &d.object_target,
-        batch,
-        device,
-    )
+fn grounding_term(
+    d: &DecisionStep,
+    o: &StepOutput,
+    batch: usize,
+    device: &Device,
+) -> Option<Tensor<1>> {
+    labelled_ce(o.object_logits.as_ref()?, &d.object_target, batch, device)
 }
 
-/// DAgger's objective (DESIGN.md 5) of one rollout. `d0`: each episode's start distance.
+/// DAgger's objective (DESIGN.md 5) of one rollout, from the model's outputs `outs` at its
+/// decisions ([`crate::replay`]). `d0`: each episode's start distance.
 pub fn dagger_objective(
     r: &Rollout,
+    outs: &[StepOutput],
     w: &LossWeights,
     d0: &[f64],
     batch: usize,
@@ -135,12 +140,12 @@ pub fn dagger_objective(
     let mut acc = Acc {
         sums: BTreeMap::new(),
     };
-    for d in &r.decisions {
-        shared_terms(&mut acc, d, d0, batch, device);
-        if let Some(t) = imitation_term(d, batch, device) {
+    for (d, o) in r.decisions.iter().zip(outs) {
+        shared_terms(&mut acc, d, o, d0, batch, device);
+        if let Some(t) = imitation_term(d, o, batch, device) {
             acc.add("il", t);
         }
-        if let Some(t) = grounding_term(d, batch, device) {
+        if let Some(t) = grounding_term(d, o, batch, device) {
             acc.add("og", t);
         }
     }
@@ -171,6 +176,7 @@ pub struct A2cSettings<'a> {
 /// `parts` also holds the mean episode return, for the log.
 pub fn a2c_objective(
     r: &Rollout,
+    outs: &[StepOutput],
     s: &A2cSettings,
     d0: &[f64],
     batch: usize,
@@ -183,11 +189,7 @@ pub fn a2c_objective(
             by_ep[i].push((k, row));
         }
     }
-    let values: Vec<Vec<f32>> = r
-        .decisions
-        .iter()
-        .map(|d| host(d.out.value.clone()))
-        .collect();
+    let values: Vec<Vec<f32>> = outs.iter().map(|o| host(o.value.clone())).collect();
     let mut adv = vec![Vec::new(); r.decisions.len()];
     let mut ret = vec![Vec::new(); r.decisions.len()];
     for (k, d) in r.decisions.iter().enumerate() {
@@ -224,10 +226,10 @@ pub fn a2c_objective(
     let mut acc = Acc {
         sums: BTreeMap::new(),
     };
-    for (k, d) in r.decisions.iter().enumerate() {
-        shared_terms(&mut acc, d, d0, batch, device);
+    for (k, (d, o)) in r.decisions.iter().zip(outs).enumerate() {
+        shared_terms(&mut acc, d, o, d0, batch, device);
         let frac = 1.0 / batch as f32;
-        let logp = log_softmax(d.out.logits.clone(), 1);
+        let logp = log_softmax(o.logits.clone(), 1);
         let rows: Vec<usize> = (0..d.rows.len())
             .filter(|&j| d.taken[j].is_some())
             .collect();
@@ -246,13 +248,13 @@ pub fn a2c_objective(
             let entropy = (p * lp).sum().neg();
             acc.add("neg_entropy", entropy.mul_scalar(-frac));
         }
-        let v = d.out.value.clone();
+        let v = o.value.clone();
         let target = floats(ret[k].clone(), device);
         acc.add(
             "critic",
             (v - target).powi_scalar(2).sum().mul_scalar(0.5 * frac),
         );
-        if let Some(t) = imitation_term(d, batch, device) {
+        if let Some(t) = imitation_term(d, o, batch, device) {
             acc.add("il", t);
         }
     }

@@ -1,27 +1,30 @@
 //! The Meta-Explore agent loop (Algorithm 1 of the supplementary, DESIGN.md 4) over a batched
-//! environment: the mode selector gates exploration (pick a node token or stop) against
-//! exploitation (pick a local goal with the configured policy); either way the agent walks
-//! the map's shortest path one edge per step, each edge counting toward the budget `T`
-//! (`jump` excepted). The language is encoded once per episode and every node's panorama once,
-//! on arrival.
+//! environment, forward-only: the mode selector gates exploration (pick a node token or stop)
+//! against exploitation (pick a local goal with the configured policy); either way the agent
+//! walks the map's shortest path one edge per step, each edge counting toward the budget `T`
+//! (`jump` excepted). The language is prepared once per rollout and every node's panorama
+//! encoded once, on arrival. Each decision's inputs and labels are recorded; training computes
+//! the losses over all of them in one batched pass with gradients ([`crate::replay`]).
 
-use crate::decide::decide;
+use crate::decide::Deciders;
 use crate::error::Result;
 use crate::exploit::ExploitPolicy;
+use crate::grounding::NodeObjects;
 use crate::language::WordCache;
-use crate::map::{MapTokens, TopoMap};
+use crate::map::MapTokens;
 use crate::record::EpisodeRecord;
 use crate::setup::EpisodeInfo;
 use crate::spectra::NodeSpectra;
-use crate::views::panorama_batch;
+use crate::tensors::host;
+use crate::views::{nav_types, panorama_batch};
+use crate::walk::Walk;
 use burn::prelude::*;
-use burn::tensor::TensorData;
 use me_env::batch::{Action, BatchEnv, Observation};
+use me_env::geometry::VIEWS;
 use me_env::names::NameEmbeddings;
-use me_model::{Agent, StepOutput};
+use me_model::{Agent, LanguageCache};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use std::collections::{HashSet, VecDeque};
 
 /// Who picks the exploration actions.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -68,12 +71,16 @@ pub fn feature_masks(b: usize, f: usize, p: f64, rng: &mut ChaCha8Rng) -> Option
     })
 }
 
-/// The model's outputs at one decision step and who took them, for the losses.
+/// One decision step of a rollout as recorded for the losses: the deciding rows' inputs
+/// (map tokens with their panorama sources, object tokens) and labels. The batched training
+/// pass ([`crate::replay`]) turns them into the model's outputs with gradients.
+#[derive(Debug, Clone, Default)]
 pub struct DecisionStep {
     /// Episode index of each row.
     pub rows: Vec<usize>,
-    pub out: StepOutput,
     pub tokens: Vec<MapTokens>,
+    /// The current node's objects per row (grounding only; else empty).
+    pub objects: Vec<NodeObjects>,
     /// The expert's token of each row (`None` without goals).
     pub expert: Vec<Option<usize>>,
     /// Token taken by exploration (`None`: the row exploited or was forced).
@@ -89,112 +96,120 @@ pub struct DecisionStep {
     pub object_target: Vec<Option<usize>>,
 }
 
-/// A finished rollout: per-episode records, the decisions (with tensors, for the losses) and
-/// each episode's final goal distance and whether it stopped on its own.
+impl DecisionStep {
+    pub fn with_capacity(n: usize) -> Self {
+        DecisionStep {
+            rows: Vec::with_capacity(n),
+            expert: Vec::with_capacity(n),
+            taken: Vec::with_capacity(n),
+            on_path: Vec::with_capacity(n),
+            goal_distance: Vec::with_capacity(n),
+            words: Vec::with_capacity(n),
+            object_target: Vec::with_capacity(n),
+            ..Default::default()
+        }
+    }
+}
+
+/// A panorama the rollout observed, as the panorama encoder reads it (after feature
+/// dropout); [`crate::map::MapNode::sources`] refer to it by its index in
+/// [`Rollout::panoramas`].
+#[derive(Debug, Clone)]
+pub struct PanoramaRecord {
+    /// `[36, F]`
+    pub features: Vec<f32>,
+    /// The agent's heading on arrival (view angles are relative to it).
+    pub heading: f64,
+    /// `[36]` navigability types.
+    pub nav: Vec<i64>,
+}
+
+/// A finished rollout: per-episode records, the recorded decisions, the panoramas they
+/// refer to and each episode's final goal distance.
 pub struct Rollout {
     pub records: Vec<EpisodeRecord>,
     pub decisions: Vec<DecisionStep>,
+    pub panoramas: Vec<PanoramaRecord>,
     pub final_distance: Vec<f64>,
 }
 
-pub(crate) struct EpState {
-    pub(crate) map: TopoMap,
-    pub(crate) plan: VecDeque<usize>,
-    /// The plan's moves count toward `T` (not for `jump`).
-    pub(crate) plan_counts: bool,
-    pub(crate) moves: usize,
-    pub(crate) all_moves: usize,
-    pub(crate) after_exploit: bool,
-    pub(crate) chosen: HashSet<usize>,
-    pub(crate) progress: Vec<(usize, f32)>,
-    pub(crate) stop: bool,
-    /// Out of budget: one last decision, which can only stop (grounding only).
-    pub(crate) forced: bool,
-    /// The object named at the latest grounded decision, and where.
-    pub(crate) object: Option<(usize, String)>,
-    pub(crate) record: EpisodeRecord,
+/// The model of a rollout, forward-only: the agent (on a backend without a tape) and the
+/// batch's language, prepared once per rollout.
+pub(crate) struct ForwardModel<'a> {
+    pub agent: &'a Agent,
+    pub language: LanguageCache,
 }
 
-/// A tensor's values on the host, row-major.
-pub fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data()
-        .convert::<f32>()
-        .try_into_vec::<f32>()
-        .unwrap_or_default()
+/// What a rollout reads besides the environment: the model (none when the teacher drives),
+/// the episodes' facts and the options.
+pub(crate) struct Looper<'a> {
+    pub model: Option<ForwardModel<'a>>,
+    pub infos: &'a [EpisodeInfo],
+    pub spectra: &'a NodeSpectra,
+    pub opts: RolloutOptions<'a>,
+    pub device: &'a Device,
+    /// Map width `D` and step embeddings of the agent.
+    pub dim: usize,
+    pub max_embed: usize,
 }
 
-/// Runs every episode of `env` to its end. `words`: the language of the batch encoded once.
-#[allow(clippy::too_many_arguments)]
-pub fn rollout(
-    agent: &Agent,
-    env: &mut BatchEnv,
-    infos: &[EpisodeInfo],
-    spectra: &NodeSpectra,
-    language: &WordCache,
-    opts: RolloutOptions<'_>,
-    rng: &mut ChaCha8Rng,
-    device: &Device,
-) -> Result<Rollout> {
+/// What a rollout needs: the agent, forward-only (evaluation's, or `Agent::valid` of the
+/// training one), the episodes' facts, the language cache and the options.
+#[derive(Clone, Copy)]
+pub struct RolloutInputs<'a> {
+    pub agent: &'a Agent,
+    pub infos: &'a [EpisodeInfo],
+    pub spectra: &'a NodeSpectra,
+    pub language: &'a WordCache,
+    pub opts: RolloutOptions<'a>,
+    /// The agent's device (no autodiff).
+    pub device: &'a Device,
+}
+
+/// Runs every episode of `env` to its end without a tape. The teacher's rollouts do not run
+/// the model at all: its choices depend only on the map, and the batched pass computes the
+/// losses.
+pub fn rollout(x: RolloutInputs<'_>, env: &mut BatchEnv, rng: &mut ChaCha8Rng) -> Result<Rollout> {
     let b = env.len();
-    let dim = agent.nodes.stop.val().dims()[0];
-    let max_embed = agent.nodes.step.weight.val().dims()[0];
-    let words_len: Vec<usize> = infos.iter().map(|i| i.tokens.len()).collect();
-    let tokens: Vec<&[u32]> = infos.iter().map(|i| i.tokens.as_slice()).collect();
-    let (words, _) = language.encode(agent, &tokens, device);
-    let mut st: Vec<EpState> = (0..b)
-        .map(|i| EpState {
-            map: TopoMap::new(dim),
-            plan: VecDeque::new(),
-            plan_counts: true,
-            moves: 0,
-            all_moves: 0,
-            after_exploit: false,
-            chosen: HashSet::new(),
-            progress: Vec::new(),
-            stop: false,
-            forced: false,
-            object: None,
-            record: EpisodeRecord {
-                instr_id: env.episodes()[i].instr_id.clone(),
-                scan: env.episodes()[i].scan.clone(),
-                steps: Vec::new(),
-                counted_moves: 0,
-                map: Vec::new(),
-                stopped: false,
-                object: None,
-            },
-        })
+    let agent = x.agent;
+    let model = (!matches!(x.opts.drive, Drive::Teacher { .. })).then(|| {
+        let tokens: Vec<&[u32]> = x.infos.iter().map(|i| i.tokens.as_slice()).collect();
+        let (words, mask) = x.language.encode(agent, &tokens, x.device);
+        ForwardModel {
+            agent,
+            language: agent.prepare_language(words, mask),
+        }
+    });
+    let looper = Looper {
+        model,
+        infos: x.infos,
+        spectra: x.spectra,
+        opts: x.opts,
+        device: x.device,
+        dim: agent.nodes.stop.val().dims()[0],
+        max_embed: agent.nodes.step.weight.val().dims()[0],
+    };
+    let mut walks: Vec<Walk> = env
+        .episodes()
+        .iter()
+        .map(|e| Walk::new(e, looper.dim))
         .collect();
     let mut decisions = Vec::new();
-    let cap = opts.max_steps * 4;
-    let masks = feature_masks(b, env.feature_dim(), opts.feature_dropout, rng);
+    let mut panoramas = Vec::new();
+    let cap = x.opts.max_steps * 4;
+    let masks = feature_masks(b, env.feature_dim(), x.opts.feature_dropout, rng);
     loop {
         let live: Vec<usize> = (0..b).filter(|&i| !env.is_done(i)).collect();
         if live.is_empty() {
             break;
         }
-        // Budget: an episode that has used T (or the cap) stops at this step.
-        // With grounding, the last node gets one forced-stop decision so the agent names an
-        // object where it ends (as DUET's last step does).
         for &i in &live {
-            let s = &mut st[i];
-            if !s.stop && !s.forced && (s.moves >= opts.max_steps || s.all_moves >= cap) {
-                s.plan.clear();
-                if opts.ground {
-                    s.forced = true;
-                } else {
-                    s.stop = true;
-                }
-            }
+            walks[i].check_budget(x.opts.max_steps, cap, x.opts.ground);
         }
-        // Observe only who needs it: a node not yet in the map (its panorama enters it) or a
-        // decision; walking a plan through visited nodes needs no observation.
+        // Observe only who needs it: walking a plan through visited nodes needs nothing.
         let active: Vec<usize> = live
             .into_iter()
-            .filter(|&i| {
-                let s = &st[i];
-                s.map.node(env.node(i)).is_none_or(|n| !n.visited) || (s.plan.is_empty() && !s.stop)
-            })
+            .filter(|&i| walks[i].observes(env.node(i)))
             .collect();
         let mut obs: Vec<Observation> = active
             .iter()
@@ -202,133 +217,132 @@ pub fn rollout(
             .collect::<me_env::Result<_>>()?;
         if let Some(m) = &masks {
             for (o, &i) in obs.iter_mut().zip(&active) {
-                for (x, k) in o.features.iter_mut().zip(m[i].iter().cycle()) {
-                    *x *= k;
+                for (v, k) in o.features.iter_mut().zip(m[i].iter().cycle()) {
+                    *v *= k;
                 }
             }
         }
-        // Every node stood on enters the map with its panorama, once.
-        let fresh: Vec<usize> = (0..active.len())
-            .filter(|&k| {
-                let i = active[k];
-                st[i].map.node(obs[k].node).is_none_or(|n| !n.visited)
-            })
-            .collect();
-        let mut fresh_rows: Vec<Option<usize>> = vec![None; active.len()];
-        let mut fresh_emb = None;
-        if !fresh.is_empty() {
-            let refs: Vec<&Observation> = fresh.iter().map(|&k| &obs[k]).collect();
-            let pb = panorama_batch(&refs, env_dim(&obs), device);
-            let views = agent.encode_panorama(pb.views, pb.angles, pb.nav);
-            let v = host(views.clone().reshape([fresh.len() * 36, dim]));
-            for (r, &k) in fresh.iter().enumerate() {
-                let i = active[k];
-                let o = &obs[k];
-                let pano = &v[r * 36 * dim..(r + 1) * 36 * dim];
-                let mean: Vec<f32> = (0..dim)
-                    .map(|j| (0..36).map(|x| pano[x * dim + j]).sum::<f32>() / 36.0)
-                    .collect();
-                let cands: Vec<(usize, &[f32])> = o
-                    .candidates
-                    .iter()
-                    .map(|c| (c.node, &pano[c.view_index * dim..(c.view_index + 1) * dim]))
-                    .collect();
-                st[i].map.visit(env.graph(i), o.node, &mean, &cands);
-                fresh_rows[k] = Some(r);
-            }
-            fresh_emb = Some(views);
+        looper.enter_panoramas(env, &active, &obs, &mut walks, &mut panoramas);
+        let (rows, seen): (Vec<usize>, Vec<&Observation>) = active
+            .iter()
+            .zip(&obs)
+            .filter(|(&i, _)| walks[i].decides())
+            .map(|(&i, o)| (i, o))
+            .unzip();
+        if !rows.is_empty() {
+            let d = Deciders { rows, obs: seen };
+            decisions.push(looper.decide(env, d, &mut walks, rng)?);
         }
-        // Who decides now: not walking a plan, budget left.
-        let deciders: Vec<usize> = (0..active.len())
-            .filter(|&k| st[active[k]].plan.is_empty() && !st[active[k]].stop)
-            .collect();
-        if !deciders.is_empty() {
-            let d = decide(
-                agent,
-                env,
-                infos,
-                spectra,
-                opts,
-                rng,
-                device,
-                &obs,
-                &active,
-                &deciders,
-                &mut st,
-                &words,
-                &words_len,
-                words.dims()[1],
-                &fresh_rows,
-                &fresh_emb,
-                dim,
-                max_embed,
-            )?;
-            decisions.push(d);
-        }
-        let actions: Vec<Action> = (0..b)
-            .map(|i| {
-                let s = &mut st[i];
-                if s.stop {
-                    return Action::Stop;
-                }
-                match s.plan.pop_front() {
-                    Some(n) => {
-                        s.all_moves += 1;
-                        if s.plan_counts {
-                            s.moves += 1;
-                        }
-                        Action::Move(n)
-                    }
-                    None => Action::Stop,
-                }
-            })
-            .collect();
+        let actions: Vec<Action> = walks.iter_mut().map(Walk::next_action).collect();
         env.step(&actions)?;
     }
-    let final_distance = (0..b)
+    Ok(finish(env, walks, decisions, panoramas, x.infos))
+}
+
+impl Looper<'_> {
+    /// Every node stood on for the first time enters its walk's map with its panorama: the
+    /// panorama is recorded, and encoded (forward-only) when the model runs.
+    fn enter_panoramas(
+        &self,
+        env: &BatchEnv,
+        active: &[usize],
+        obs: &[Observation],
+        walks: &mut [Walk],
+        panoramas: &mut Vec<PanoramaRecord>,
+    ) {
+        let fresh: Vec<usize> = (0..active.len())
+            .filter(|&k| {
+                walks[active[k]]
+                    .map
+                    .node(obs[k].node)
+                    .is_none_or(|n| !n.visited)
+            })
+            .collect();
+        if fresh.is_empty() {
+            return;
+        }
+        let dim = self.dim;
+        let encoded = self.model.as_ref().map(|m| {
+            let refs: Vec<&Observation> = fresh.iter().map(|&k| &obs[k]).collect();
+            let pb = panorama_batch(&refs, feature_width(obs), self.device);
+            let views = m.agent.encode_panorama(pb.views, pb.angles, pb.nav);
+            host(views.reshape([fresh.len() * VIEWS, dim]))
+        });
+        let zeros = vec![0.0f32; VIEWS * dim];
+        for (r, &k) in fresh.iter().enumerate() {
+            let o = &obs[k];
+            let pano = encoded
+                .as_ref()
+                .map_or(&zeros[..], |v| &v[r * VIEWS * dim..(r + 1) * VIEWS * dim]);
+            let mean: Vec<f32> = (0..dim)
+                .map(|j| (0..VIEWS).map(|x| pano[x * dim + j]).sum::<f32>() / VIEWS as f32)
+                .collect();
+            let cands: Vec<(usize, usize, &[f32])> = o
+                .candidates
+                .iter()
+                .map(|c| {
+                    (
+                        c.node,
+                        c.view_index,
+                        &pano[c.view_index * dim..(c.view_index + 1) * dim],
+                    )
+                })
+                .collect();
+            let id = panoramas.len();
+            panoramas.push(PanoramaRecord {
+                features: o.features.clone(),
+                heading: o.heading,
+                nav: nav_types(o),
+            });
+            let i = active[k];
+            walks[i].map.visit(env.graph(i), o.node, id, &mean, &cands);
+        }
+    }
+}
+
+/// The rollout's end: final distances, the object named where each episode ended (or none),
+/// the records with their maps.
+fn finish(
+    env: &mut BatchEnv,
+    walks: Vec<Walk>,
+    decisions: Vec<DecisionStep>,
+    panoramas: Vec<PanoramaRecord>,
+    infos: &[EpisodeInfo],
+) -> Rollout {
+    let final_distance = (0..env.len())
         .map(|i| infos[i].goal_distance(env.graph(i), env.node(i)))
         .collect();
-    // An object is named where the episode ended, or not at all.
-    for (i, s) in st.iter_mut().enumerate() {
-        s.record.object = s
-            .object
-            .take()
-            .filter(|(n, _)| *n == env.node(i))
-            .map(|x| x.1);
-        env.set_object(i, s.record.object.clone());
-    }
-    let records: Vec<EpisodeRecord> = st
+    let records = walks
         .into_iter()
         .enumerate()
-        .map(|(i, mut s)| {
+        .map(|(i, mut w)| {
+            w.record.object = w
+                .object
+                .take()
+                .filter(|(n, _)| *n == env.node(i))
+                .map(|x| x.1);
+            env.set_object(i, w.record.object.clone());
             let g = env.graph(i);
-            s.record.counted_moves = s.moves;
-            s.record.map = s
+            w.record.counted_moves = w.moves;
+            w.record.map = w
                 .map
                 .nodes()
                 .map(|n| (g.id(n.node).to_string(), n.visited))
                 .collect();
-            s.record
+            w.record
         })
         .collect();
-    Ok(Rollout {
+    Rollout {
         records,
         decisions,
+        panoramas,
         final_distance,
-    })
+    }
 }
 
-fn env_dim(obs: &[Observation]) -> usize {
-    obs.first().map_or(0, |o| o.features.len() / 36)
-}
-
-/// `[B, L]` mask of the real words.
-pub fn word_mask(lens: &[usize], l: usize, device: &Device) -> Tensor<2, Bool> {
-    let v: Vec<bool> = lens
-        .iter()
-        .flat_map(|&n| (0..l).map(move |j| j < n))
-        .collect();
-    Tensor::from_data(TensorData::new(v, [lens.len(), l]), device)
+/// Feature width `F` of a batch of observations.
+pub fn feature_width(obs: &[Observation]) -> usize {
+    obs.first().map_or(0, |o| o.features.len() / VIEWS)
 }
 
 #[cfg(test)]

@@ -4,7 +4,8 @@
 //! clipping; checkpoints, `best.bpk` and `metrics.jsonl` in the run folder.
 //!
 //! Both cores: the batch is split over `train.workers` threads (data parallel), each rolling
-//! out and differentiating its share on its own fork of the agent; the gradients are summed
+//! out its share forward-only and differentiating one batched pass over all of its recorded
+//! decisions ([`crate::replay`]) on its own fork of the agent; the gradients are summed
 //! before one optimiser step.
 //!
 //! Determinism: iteration `i` draws its batch, and each worker its sampling and dropout

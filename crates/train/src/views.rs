@@ -1,6 +1,7 @@
 //! The panorama encoder's inputs from a batch of observations (Sec. 3.2, Fig. 3): the 36 view
 //! features, their angles relative to the agent's heading and their navigability.
 
+use crate::rollout::PanoramaRecord;
 use burn::prelude::*;
 use burn::tensor::TensorData;
 use me_env::batch::Observation;
@@ -40,15 +41,35 @@ pub fn nav_types(obs: &Observation) -> Vec<i64> {
 
 /// The panorama inputs of `obs` (all with the same feature width `f`).
 pub fn panorama_batch(obs: &[&Observation], f: usize, device: &Device) -> PanoramaBatch {
-    let b = obs.len();
+    let items = obs
+        .iter()
+        .map(|o| (o.features.as_slice(), o.heading, nav_types(o)));
+    batch(items, obs.len(), f, device)
+}
+
+/// The panorama inputs of recorded panoramas (the batched training pass).
+pub fn recorded_batch(p: &[&PanoramaRecord], f: usize, device: &Device) -> PanoramaBatch {
+    let items = p
+        .iter()
+        .map(|r| (r.features.as_slice(), r.heading, r.nav.clone()));
+    batch(items, p.len(), f, device)
+}
+
+/// `b` panoramas of (features `[36, F]`, heading, navigability) as tensors.
+fn batch<'a>(
+    items: impl Iterator<Item = (&'a [f32], f64, Vec<i64>)>,
+    b: usize,
+    f: usize,
+    device: &Device,
+) -> PanoramaBatch {
     let mut views = Vec::with_capacity(b * VIEWS * f);
     let mut angles = Vec::with_capacity(b * VIEWS * ANGLE_DIM);
     let mut nav = Vec::with_capacity(b * VIEWS);
-    for o in obs {
-        debug_assert_eq!(o.features.len(), VIEWS * f);
-        views.extend_from_slice(&o.features);
-        angles.extend(view_angles(o.heading));
-        nav.extend(nav_types(o));
+    for (features, heading, types) in items {
+        debug_assert_eq!(features.len(), VIEWS * f);
+        views.extend_from_slice(features);
+        angles.extend(view_angles(heading));
+        nav.extend(types);
     }
     PanoramaBatch {
         views: Tensor::from_data(TensorData::new(views, [b, VIEWS, f]), device),

@@ -1,6 +1,7 @@
-//! Data parallelism over the batch (`train.workers`): each worker thread rolls out and
-//! differentiates its share of the episodes on its own fork of the agent (the same
-//! parameters, a tape of its own), and the gradients are summed before one optimiser step.
+//! Data parallelism over the batch (`train.workers`): each worker thread rolls out its share
+//! of the episodes (forward-only) and differentiates the batched pass over their decisions on
+//! its own fork of the agent (the same parameters, a tape of its own), and the gradients are
+//! summed before one optimiser step.
 //! Every term is normalised by the whole batch, so the sum is the batch's objective; the
 //! workers' sampling and dropout masks come from seeds of (`seed`, iteration, worker).
 

@@ -1,0 +1,182 @@
+//! The batched training pass equals the step-by-step one (issue 12, item 2): on a fixed
+//! sampled rollout of the synthetic world (dropout off), the DAgger and A2C objectives and
+//! every parameter's gradient agree to 1e-4 whether the recorded decisions go through the
+//! model in one padded call or one call per decision step.
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::optim::GradientsParams;
+use burn::prelude::*;
+use burn::tensor::Tensor;
+use me_env::batch::BatchEnv;
+use me_model::Agent;
+use me_train::config::RunConfig;
+use me_train::exploit::ExploitPolicy;
+use me_train::language::WordCache;
+use me_train::loading::initial_agent;
+use me_train::objective::{a2c_objective, dagger_objective, A2cSettings};
+use me_train::replay::{replay, Grouping};
+use me_train::rollout::{rollout, Drive, Rollout, RolloutInputs, RolloutOptions};
+use me_train::setup::{EpisodeInfo, Setup};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+
+fn setup() -> Setup {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut c = RunConfig::load(&root.join("configs/demo.toml")).unwrap();
+    c.model.tokenizer = root.join("configs/synth_tokenizer.json");
+    c.model.dropout = 0.0;
+    c.data.synth.train_houses = 2;
+    c.data.synth.unseen_houses = 1;
+    c.data.synth.train_paths_per_house = 4;
+    Setup::open(c, &|_| {}).unwrap()
+}
+
+/// Every parameter's gradient, flattened, in visiting order.
+struct Collect<'a> {
+    grads: &'a GradientsParams,
+    out: Vec<(String, Vec<f32>)>,
+}
+
+impl ModuleVisitor for Collect<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        let g: Option<Tensor<D>> = self.grads.get(param.id);
+        let v = g.map_or_else(Vec::new, |t| {
+            t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
+        });
+        self.out.push((param.id.to_string(), v));
+    }
+}
+
+fn gradients(agent: &Agent, total: Tensor<1>) -> (f32, Vec<(String, Vec<f32>)>) {
+    let loss = total.clone().into_scalar::<f32>();
+    let grads = GradientsParams::from_grads(total.backward(), agent);
+    let mut c = Collect {
+        grads: &grads,
+        out: Vec::new(),
+    };
+    agent.visit(&mut c);
+    (loss, c.out)
+}
+
+fn objective(
+    setup: &Setup,
+    agent: &Agent,
+    infos: &[EpisodeInfo],
+    roll: &Rollout,
+    language: &WordCache,
+    grouping: Grouping,
+    a2c: bool,
+) -> Tensor<1> {
+    let device = agent.nodes.stop.val().device();
+    let tokens: Vec<&[u32]> = infos.iter().map(|i| i.tokens.as_slice()).collect();
+    let (words, mask) = language.encode(agent, &tokens, &device);
+    let lang = agent.prepare_language(words, mask);
+    let outs = replay(agent, &lang, &[roll], None, grouping);
+    let b = infos.len();
+    let d0 = vec![5.0; b];
+    let w = &setup.config.train.loss;
+    if a2c {
+        let rules: Vec<_> = (0..b)
+            .map(|_| me_env::episode::SuccessRule::Radius)
+            .collect();
+        let s = A2cSettings {
+            gamma: 0.9,
+            entropy: 0.01,
+            il: 0.2,
+            actor: 1.0,
+            rules: &rules,
+            weights: w,
+        };
+        a2c_objective(roll, &outs[0], &s, &d0, b, &device)
+            .unwrap()
+            .total
+    } else {
+        dagger_objective(roll, &outs[0], w, &d0, b, &device)
+            .unwrap()
+            .total
+    }
+}
+
+#[test]
+fn batched_objective_and_gradients_equal_step_by_step() {
+    let setup = setup();
+    #[allow(deprecated)]
+    let device = Device::ndarray().autodiff();
+    let agent = initial_agent(&setup, &device).unwrap();
+    let eps: Vec<_> = setup
+        .episodes("train")
+        .unwrap()
+        .into_iter()
+        .take(6)
+        .collect();
+    let infos = setup.prepare(&eps).unwrap();
+    let language = WordCache::off();
+    let inner = device.clone().without_autodiff();
+    let forward = agent.valid();
+    let mut env = BatchEnv::new(setup.loaded.world.clone(), setup.features.clone(), eps).unwrap();
+    let x = RolloutInputs {
+        agent: &forward,
+        infos: &infos,
+        spectra: &setup.spectra,
+        language: &language,
+        opts: RolloutOptions {
+            drive: Drive::Sample,
+            exploit: ExploitPolicy::None,
+            max_steps: setup.config.train.max_steps,
+            ground: false,
+            names: None,
+            feature_dropout: 0.0,
+        },
+        device: &inner,
+    };
+    let roll = rollout(x, &mut env, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
+    let steps = roll.decisions.len();
+    let sizes: Vec<usize> = roll
+        .decisions
+        .iter()
+        .flat_map(|d| d.tokens.iter().map(|t| t.nodes.len()))
+        .collect();
+    assert!(steps >= 3, "a rollout of several decision steps ({steps})");
+    assert!(
+        sizes.iter().min() < sizes.iter().max(),
+        "maps of different sizes pad: {sizes:?}"
+    );
+    for a2c in [false, true] {
+        let run = |g| {
+            gradients(
+                &agent,
+                objective(&setup, &agent, &infos, &roll, &language, g, a2c),
+            )
+        };
+        let (lb, gb) = run(Grouping::Batched);
+        let (ls, gs) = run(Grouping::PerStep);
+        assert!(
+            (lb - ls).abs() <= 1e-4 * ls.abs().max(1.0),
+            "a2c {a2c}: loss {lb} vs {ls}"
+        );
+        let mut learnt = 0;
+        for ((id, b), (_, s)) in gb.iter().zip(&gs) {
+            assert_eq!(b.len(), s.len(), "{id}: gradient in one pass only");
+            for (x, y) in b.iter().zip(s) {
+                assert!(
+                    (x - y).abs() <= 1e-4 * y.abs().max(1.0),
+                    "a2c {a2c}, {id}: {x} vs {y}"
+                );
+            }
+            learnt += usize::from(b.iter().any(|&x| x != 0.0));
+        }
+        // The panorama encoder learns through the rebuilt node embeddings.
+        let pano = agent.pano.view.weight.id.to_string();
+        let g = &gb.iter().find(|(id, _)| *id == pano).unwrap().1;
+        assert!(
+            g.iter().any(|&x| x != 0.0),
+            "the panorama encoder gets a gradient"
+        );
+        assert!(
+            learnt > gb.len() / 2,
+            "{learnt} of {} parameters learn",
+            gb.len()
+        );
+    }
+}
