@@ -1,7 +1,11 @@
 //! `bench train`: training throughput (episodes and navigation steps per second), CPU
 //! utilisation (CPU time / wall time of the timed iterations) and peak RSS of a run config on
-//! ndarray and flex with one worker and with `--workers` (ndarray with one worker is the named
-//! baseline: ratios are over it, measured in the same run), then eval throughput on a split.
+//! ndarray and flex with one worker and with `--workers`, against two baselines measured in
+//! the same run: ndarray with one worker, and the PyTorch twin of the iteration
+//! (scripts/bench/train_twin.py, skipped without torch); then eval throughput on a split.
+//! A first, cold pass encodes the timed instructions with MiniLM (as a run's first epoch
+//! does); the timed passes reuse its cache (as later epochs do, and as the twin's
+//! precomputed word states are).
 
 use crate::run::{load_config, open_setup, ConfigArgs};
 use anyhow::Result;
@@ -40,11 +44,19 @@ pub struct BenchTrainArgs {
     /// Data-parallel workers timed besides one (default: the config's `train.workers`, else 2).
     #[arg(long)]
     pub workers: Option<usize>,
+    /// Python interpreter with torch for the PyTorch twin.
+    #[arg(long, default_value = "python3")]
+    pub python: String,
+    /// Skip the PyTorch twin.
+    #[arg(long)]
+    pub no_baseline: bool,
 }
 
 struct Throughput {
     episodes_per_s: f64,
     moves_per_s: f64,
+    /// Navigation steps per episode.
+    moves_per_episode: f64,
     s_per_iter: f64,
     /// CPU time / wall time over the timed iterations.
     cpu: f64,
@@ -63,15 +75,21 @@ pub fn cpu_seconds() -> f64 {
         .unwrap_or(f64::NAN)
 }
 
-/// Wall and CPU clocks at the end of every iteration.
-#[derive(Default)]
-struct Clocks(std::sync::Mutex<Vec<(Instant, f64)>>);
+/// Wall and CPU clocks at the end of every iteration; the instruction cache lent to the run.
+struct Clocks<'a> {
+    times: std::sync::Mutex<Vec<(Instant, f64)>>,
+    words: &'a WordCache,
+}
 
-impl TrainHooks for Clocks {
+impl TrainHooks for Clocks<'_> {
     fn iteration(&self, _log: &serde_json::Value) {
-        if let Ok(mut c) = self.0.lock() {
+        if let Ok(mut c) = self.times.lock() {
             c.push((Instant::now(), cpu_seconds()));
         }
+    }
+
+    fn word_cache(&self) -> Option<&WordCache> {
+        Some(self.words)
     }
 }
 
@@ -79,6 +97,7 @@ fn time_training(
     setup: &mut me_train::setup::Setup,
     iters: usize,
     workers: usize,
+    words: &WordCache,
 ) -> Result<Throughput> {
     let dir = tempfile_dir()?;
     let t = &mut setup.config.train;
@@ -88,9 +107,12 @@ fn time_training(
     t.workers = workers;
     t.checkpoint_every = usize::MAX / 2;
     setup.config.data.val_splits.clear();
-    let clocks = Clocks::default();
+    let clocks = Clocks {
+        times: Default::default(),
+        words,
+    };
     train(setup, false, None, &clocks)?;
-    let c = clocks.0.into_inner().unwrap_or_default();
+    let c = clocks.times.into_inner().unwrap_or_default();
     let (first, last) = (c[0], c[c.len() - 1]);
     let cpu = (last.1 - first.1) / last.0.duration_since(first.0).as_secs_f64();
     let text = std::fs::read_to_string(dir.join("metrics.jsonl"))?;
@@ -107,6 +129,7 @@ fn time_training(
     Ok(Throughput {
         episodes_per_s: episodes / secs,
         moves_per_s: moves / secs,
+        moves_per_episode: moves / episodes.max(1.0),
         s_per_iter: secs / rows.len().max(1) as f64,
         cpu,
     })
@@ -137,11 +160,19 @@ pub fn run(a: BenchTrainArgs) -> Result<ExitCode> {
             2
         })
         .max(1);
+    let words = WordCache::frozen();
+    setup.config.model.device = DeviceKind::Flex;
+    let cold = time_training(&mut setup, a.iters, 1, &words)?;
+    println!(
+        "cold pass (flex x1, MiniLM encodes each instruction first): {:.2} s/iteration, {:.1} navigation steps/s",
+        cold.s_per_iter, cold.moves_per_s
+    );
     let mut baseline = None;
+    let mut timed = Vec::new();
     for kind in [DeviceKind::Ndarray, DeviceKind::Flex] {
         for workers in if many > 1 { vec![1, many] } else { vec![1] } {
             setup.config.model.device = kind;
-            let r = time_training(&mut setup, a.iters, workers)?;
+            let r = time_training(&mut setup, a.iters, workers, &words)?;
             let base = *baseline.get_or_insert(r.moves_per_s);
             println!(
                 "train {kind:?} x{workers} worker(s): {:.2} s/iteration, {:.2} rollout episodes/s, {:.1} navigation steps/s = {:.2}x ndarray x1 (baseline), CPU {:.2} cores, peak RSS so far {:.0} MB",
@@ -152,7 +183,11 @@ pub fn run(a: BenchTrainArgs) -> Result<ExitCode> {
                 r.cpu,
                 peak_rss_mb()
             );
+            timed.push((format!("{kind:?} x{workers}"), r));
         }
+    }
+    if !a.no_baseline {
+        twin(&a, &setup, &timed)?;
     }
     let all = setup.episodes(&a.split)?;
     let full = all.len();
@@ -189,4 +224,53 @@ pub fn run(a: BenchTrainArgs) -> Result<ExitCode> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The PyTorch twin of the iteration at the config's shapes, with the steps per episode the
+/// timed runs walked and the train split's mean instruction length; each timed run's ratio.
+fn twin(
+    a: &BenchTrainArgs,
+    setup: &me_train::setup::Setup,
+    timed: &[(String, Throughput)],
+) -> Result<()> {
+    let steps = timed
+        .first()
+        .map_or(8.0, |t| t.1.moves_per_episode)
+        .round()
+        .max(1.0);
+    let eps = setup.episodes(&setup.config.data.train_split)?;
+    let sample = setup.prepare(&eps[..eps.len().min(400)])?;
+    let words = sample.iter().map(|i| i.tokens.len()).sum::<usize>() / sample.len().max(1);
+    let args: Vec<String> = vec![
+        "--config".into(),
+        a.config.config.display().to_string(),
+        "--batch".into(),
+        setup.config.train.batch_size.to_string(),
+        "--steps".into(),
+        (steps as usize).to_string(),
+        "--words".into(),
+        words.max(1).to_string(),
+        "--view-dim".into(),
+        setup.agent.view_dim.to_string(),
+    ];
+    let os: Vec<&std::ffi::OsStr> = args.iter().map(|x| x.as_ref()).collect();
+    match crate::bench::python_json(&a.python, "train_twin.py", &os) {
+        Ok(v) => {
+            let pt = v["steps_per_s"].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "PyTorch twin (torch {}, {} threads, batch {}, {} steps, {} words): {:.2} s/iteration, {pt:.1} navigation steps/s",
+                v["torch"].as_str().unwrap_or("?"),
+                v["threads"],
+                v["batch"],
+                v["steps"],
+                v["words"],
+                v["s_per_iter"].as_f64().unwrap_or(f64::NAN),
+            );
+            for (name, r) in timed {
+                println!("  {name}: {:.2}x the twin", r.moves_per_s / pt);
+            }
+        }
+        Err(e) => println!("PyTorch twin skipped (pip install torch): {e}"),
+    }
+    Ok(())
 }

@@ -7,7 +7,7 @@ use crate::batch::map_input;
 use crate::error::Result;
 use crate::expert::teacher_token;
 use crate::exploit::{local_goal, ExploitPolicy, GoalContext};
-use crate::grounding::{node_objects, object_tokens};
+use crate::grounding::{node_objects, object_tokens, NodeObjects};
 use crate::map::MapTokens;
 use crate::record::{Mode, StepRecord};
 use crate::rollout::{DecisionStep, Drive, Looper};
@@ -74,18 +74,16 @@ impl Looper<'_> {
             let (p_explore, progress) = outs
                 .as_ref()
                 .map_or((1.0, 0.0), |h| (h.p_explore[r], h.progress[r]));
-            let mut object_target = None;
-            if let Some(objs) = objects.get(r) {
-                if let Some((width, ol)) = outs.as_ref().and_then(|h| h.objects.as_ref()) {
-                    if !objs.is_empty() {
-                        let best = argmax(&ol[r * width..r * width + objs.len()]);
-                        walk.object = Some((here, objs.ids[best].clone()));
-                    }
-                }
-                if info.goals.contains(&here) {
-                    object_target = info.target_object.as_deref().and_then(|t| objs.index_of(t));
-                }
-            }
+            let object_target = objects.get(r).and_then(|objs| {
+                let logits = outs.as_ref().and_then(|h| h.objects.as_ref());
+                ground_row(
+                    walk,
+                    objs,
+                    logits.map(|(w, l)| &l[r * w..r * w + objs.len()]),
+                    here,
+                    info,
+                )
+            });
             walk.note_progress(here, progress);
             let record = StepRecord {
                 t: walk.moves,
@@ -135,7 +133,7 @@ impl Looper<'_> {
         &self,
         rows: &[usize],
         tokens: &[MapTokens],
-        objects: &[crate::grounding::NodeObjects],
+        objects: &[NodeObjects],
     ) -> Option<HostOutputs> {
         let model = self.model.as_ref()?;
         let mut input = map_input(tokens, self.dim, self.device);
@@ -206,6 +204,25 @@ impl Looper<'_> {
             node: x.tokens.nodes[token],
         }
     }
+}
+
+/// Grounding at one row (REVERIE): the walk remembers the object the head names at `here`
+/// (from its `logits` over the node's objects, when the model ran); returns the target's
+/// index among the objects at a goal that shows it (the `L_OG` label).
+fn ground_row(
+    walk: &mut Walk,
+    objs: &NodeObjects,
+    logits: Option<&[f32]>,
+    here: usize,
+    info: &EpisodeInfo,
+) -> Option<usize> {
+    if let Some(l) = logits.filter(|_| !objs.is_empty()) {
+        walk.object = Some((here, objs.ids[argmax(l)].clone()));
+    }
+    if !info.goals.contains(&here) {
+        return None;
+    }
+    info.target_object.as_deref().and_then(|t| objs.index_of(t))
 }
 
 /// What [`Looper::choose`] reads of one row.

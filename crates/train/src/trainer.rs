@@ -36,11 +36,16 @@ pub fn derived_seed(seed: u64, what: &str, i: usize) -> u64 {
     id_hash(&format!("{seed}:{what}:{i}"))
 }
 
-/// What the caller sees of training, for progress bars.
+/// What the caller sees of training (progress bars), and what it may lend the run.
 pub trait TrainHooks: Sync {
     fn phase(&self, _msg: &str) {}
     fn iteration(&self, _log: &Value) {}
     fn eval_progress(&self, _split: &str, _done: usize, _total: usize) {}
+    /// A frozen encoder's instruction cache to use instead of a fresh one: `bench train`
+    /// times iterations whose words an earlier run encoded, as a run's later epochs are.
+    fn word_cache(&self) -> Option<&WordCache> {
+        None
+    }
 }
 
 pub struct NoHooks;
@@ -206,10 +211,14 @@ pub fn train(
         perm: Vec::new(),
     };
     let mut last_eval = Vec::new();
-    let language = if c.model.freeze_language {
+    let own = if c.model.freeze_language {
         WordCache::frozen()
     } else {
         WordCache::off()
+    };
+    let language = match hooks.word_cache() {
+        Some(lent) if c.model.freeze_language => lent,
+        _ => &own,
     };
     for it in state.iter..total {
         let t0 = Instant::now();
@@ -218,7 +227,7 @@ pub fn train(
         let eps: Vec<Episode> = idx.iter().map(|&i| train_eps[i].clone()).collect();
         let infos: Vec<EpisodeInfo> = idx.iter().map(|&i| train_infos[i].clone()).collect();
         let (loss, mut grads, mut log) =
-            batch_gradients(setup, &agent, &language, &eps, &infos, it, &device)?;
+            batch_gradients(setup, &agent, language, &eps, &infos, it, &device)?;
         if !loss.is_finite() {
             return Err(TrainError::Invalid(format!(
                 "iteration {}: the loss is {loss}; lower train.lr",
@@ -245,7 +254,7 @@ pub fn train(
         }
         if done % t.checkpoint_every == 0 || done == total {
             hooks.phase("evaluating");
-            last_eval = validate(setup, &agent, &language, &splits, done, hooks)?;
+            last_eval = validate(setup, &agent, language, &splits, done, hooks)?;
             if let Some(spl) = last_eval
                 .iter()
                 .find(|v| v["split"] == t.select_split.as_str())
