@@ -18,7 +18,8 @@ use me_model::{Agent, LanguageCache, StepOutput};
 /// How the recorded decisions are grouped into model calls.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Grouping {
-    /// All decisions of all rollouts in one call (training).
+    /// All decisions of all rollouts in one call, or two split by map size when that saves
+    /// a fifth of the padded tokens (training).
     Batched,
     /// One call per decision step, as the loop took them (the reference the batched pass is
     /// tested against).
@@ -56,7 +57,7 @@ pub fn replay(
         .flat_map(|(r, ro)| (0..ro.decisions.len()).map(move |k| (r, k)))
         .collect();
     let groups: Vec<Vec<(usize, usize)>> = match grouping {
-        Grouping::Batched => vec![steps],
+        Grouping::Batched => by_size(rollouts, steps),
         Grouping::PerStep => steps.into_iter().map(|s| vec![s]).collect(),
     };
     let mut outs: Vec<Vec<Option<StepOutput>>> = rollouts
@@ -89,6 +90,34 @@ pub fn replay(
     outs.into_iter()
         .map(|v| v.into_iter().flatten().collect())
         .collect()
+}
+
+/// The decision steps in at most two model calls, split by map size where that pads the
+/// fewest tokens: early decisions see small maps, late ones large, and padding every row to
+/// the largest map would compute up to twice the tokens.
+fn by_size(rollouts: &[&Rollout], mut steps: Vec<(usize, usize)>) -> Vec<Vec<(usize, usize)>> {
+    let size = |&(r, k): &(usize, usize)| {
+        let d = &rollouts[r].decisions[k];
+        let n = d.tokens.iter().map(|t| t.nodes.len()).max().unwrap_or(1);
+        (n, d.rows.len())
+    };
+    steps.sort_by_key(|s| size(s).0);
+    let sizes: Vec<(usize, usize)> = steps.iter().map(size).collect();
+    let rows: Vec<usize> = sizes.iter().map(|s| s.1).collect();
+    let total: usize = rows.iter().sum();
+    let max = sizes.last().map_or(0, |s| s.0);
+    // Padded tokens with the first `cut` steps in a call of their own.
+    let cost = |cut: usize| {
+        let low: usize = rows[..cut].iter().sum();
+        low * sizes[cut - 1].0 + (total - low) * max
+    };
+    match (1..steps.len()).min_by_key(|&c| cost(c)) {
+        Some(cut) if 10 * cost(cut) < 8 * total * max => {
+            let high = steps.split_off(cut);
+            vec![steps, high]
+        }
+        _ => vec![steps],
+    }
 }
 
 /// One row of a model call: its map, its episode and where its rollout's panoramas start.
@@ -193,5 +222,54 @@ fn narrow_rows(o: &StepOutput, start: usize, n: usize) -> StepOutput {
             .map(|t| t.clone().narrow(0, start, n))
             .collect(),
         states: o.states.clone().narrow(0, start, n),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rollout::DecisionStep;
+
+    fn rollout(sizes: &[usize]) -> Rollout {
+        let step = |n: usize| DecisionStep {
+            rows: vec![0; 8],
+            tokens: vec![
+                MapTokens {
+                    nodes: vec![None; n],
+                    visual: vec![],
+                    location: vec![],
+                    steps: vec![],
+                    allowed: vec![],
+                    distances: vec![],
+                    current: 0,
+                    sources: vec![],
+                };
+                8
+            ],
+            ..Default::default()
+        };
+        Rollout {
+            records: vec![],
+            decisions: sizes.iter().map(|&n| step(n)).collect(),
+            panoramas: vec![],
+            final_distance: vec![],
+        }
+    }
+
+    #[test]
+    fn small_and_large_maps_go_to_separate_calls_only_when_that_saves_padding() {
+        let r = rollout(&[20, 3, 4, 22, 3]);
+        let steps: Vec<(usize, usize)> = (0..5).map(|k| (0, k)).collect();
+        let groups = by_size(&[&r], steps.clone());
+        assert_eq!(
+            groups,
+            vec![vec![(0, 1), (0, 4), (0, 2)], vec![(0, 0), (0, 3)]]
+        );
+        let even = rollout(&[10, 11, 12, 12, 10]);
+        assert_eq!(
+            by_size(&[&even], steps).len(),
+            1,
+            "a split would save under a fifth"
+        );
     }
 }
