@@ -58,112 +58,153 @@ pub fn iteration(
     device: &Device,
 ) -> Result<(Objective, Value)> {
     let c = &setup.config;
-    let t = &c.train;
-    let (eps, infos, b) = (shard.eps, shard.infos, shard.batch);
-    let mut rng = ChaCha8Rng::seed_from_u64(worker_seed(c.seed, "rollout", it, shard.worker));
-    let d0: Vec<f64> = eps
-        .iter()
-        .zip(infos)
-        .map(|(e, i)| {
-            setup
-                .loaded
-                .world
-                .graph(&e.scan)
-                .map_or(0.0, |g| i.goal_distance(g, i.start))
-        })
-        .collect();
-    // Rollouts run forward-only on the inner backend; the losses come from one batched pass.
-    let inner = device.clone().without_autodiff();
-    let forward = agent.valid();
-    let opts = RolloutOptions {
-        drive: Drive::Argmax,
-        exploit: t.exploit,
-        max_steps: t.max_steps,
-        ground: setup.grounds(),
-        names: setup.names.as_deref(),
-        feature_dropout: t.feature_dropout,
+    let run = ShardRun {
+        setup,
+        agent,
+        forward: agent.valid(),
+        language,
+        shard,
+        device,
+        inner: device.clone().without_autodiff(),
     };
-    let roll = |drive: Drive, rng: &mut ChaCha8Rng| -> Result<Rollout> {
+    let mut rng = ChaCha8Rng::seed_from_u64(worker_seed(c.seed, "rollout", it, shard.worker));
+    let mut log = json!({ "iter": it + 1 });
+    let (objective, rolled) = if it < c.train.iters {
+        log["phase"] = "dagger".into();
+        run.dagger(it, &mut rng)?
+    } else {
+        log["phase"] = "a2c".into();
+        run.a2c(it, &mut rng)?
+    };
+    // The last rollout's success rate (the student's when there is one), and throughput.
+    if let Some(last) = rolled.last() {
+        log["train_sr"] = success_rate(shard.eps, &last.final_distance).into();
+    }
+    log["loss"] = json!(objective.parts);
+    log["episodes"] = rolled.iter().map(|r| r.records.len()).sum::<usize>().into();
+    log["moves"] = rolled
+        .iter()
+        .flat_map(|r| &r.records)
+        .map(|x| x.counted_moves)
+        .sum::<usize>()
+        .into();
+    Ok((objective, log))
+}
+
+/// What one shard's iteration works with: the agent with its tape and forward-only, and the
+/// shard's episodes.
+struct ShardRun<'a> {
+    setup: &'a Setup,
+    /// The training agent (gradients on `device`).
+    agent: &'a Agent,
+    /// The same parameters without a tape, for the rollouts (on `inner`).
+    forward: Agent,
+    language: &'a WordCache,
+    shard: &'a Shard<'a>,
+    device: &'a Device,
+    inner: Device,
+}
+
+impl ShardRun<'_> {
+    /// One forward-only rollout of the shard's episodes.
+    fn rollout(&self, drive: Drive, rng: &mut ChaCha8Rng) -> Result<Rollout> {
+        let (s, t) = (self.setup, &self.setup.config.train);
         let mut env = BatchEnv::new(
-            setup.loaded.world.clone(),
-            setup.features.clone(),
-            eps.to_vec(),
+            s.loaded.world.clone(),
+            s.features.clone(),
+            self.shard.eps.to_vec(),
         )?;
         let x = RolloutInputs {
-            agent: &forward,
-            infos,
-            spectra: &setup.spectra,
-            language,
-            opts: RolloutOptions { drive, ..opts },
-            device: &inner,
+            agent: &self.forward,
+            infos: self.shard.infos,
+            spectra: &s.spectra,
+            language: self.language,
+            opts: RolloutOptions {
+                drive,
+                exploit: t.exploit,
+                max_steps: t.max_steps,
+                ground: s.grounds(),
+                names: s.names.as_deref(),
+                feature_dropout: t.feature_dropout,
+            },
+            device: &self.inner,
         };
         rollout(x, &mut env, rng)
-    };
-    // The model's outputs at every decision of `rolls`, with gradients.
-    let replayed = |rolls: &[&Rollout]| -> Vec<Vec<StepOutput>> {
-        let tokens: Vec<&[u32]> = infos.iter().map(|i| i.tokens.as_slice()).collect();
-        let (words, mask) = language.encode(agent, &tokens, device);
-        let lang = agent.prepare_language(words, mask);
-        let names = setup.names.as_deref().map(NameEmbeddings::dim);
-        replay(agent, &lang, rolls, names, Grouping::Batched)
-    };
-    let mut log = json!({ "iter": it + 1 });
-    // (moves, episodes) of every rollout of the iteration, for throughput.
-    let mut moves = (0usize, 0usize);
-    let mut count = |r: &crate::rollout::Rollout| {
-        moves.0 += r.records.iter().map(|x| x.counted_moves).sum::<usize>();
-        moves.1 += r.records.len();
-    };
-    let objective = if it < t.iters {
-        log["phase"] = "dagger".into();
-        let teacher = roll(Drive::Teacher { detour: t.detour }, &mut rng)?;
-        count(&teacher);
-        log["train_sr"] = success_rate(eps, &teacher.final_distance).into();
-        // A zero-weight student is not rolled out at all (teacher forcing only).
-        let student = if t.student_weight > 0.0 && it >= t.student_from {
-            let s = roll(Drive::Sample, &mut rng)?;
-            count(&s);
-            log["train_sr"] = success_rate(eps, &s.final_distance).into();
-            Some(s)
-        } else {
-            None
-        };
-        let rolls: Vec<&Rollout> = std::iter::once(&teacher).chain(&student).collect();
-        let outs = replayed(&rolls);
-        let ot = dagger_objective(&teacher, &outs[0], &t.loss, &d0, b, device);
-        let os = student.as_ref().and_then(|s| {
+    }
+
+    /// The model's outputs at every decision of `rolls`, in one batched pass with gradients.
+    fn replay(&self, rolls: &[&Rollout]) -> Vec<Vec<StepOutput>> {
+        let tokens: Vec<&[u32]> = self
+            .shard
+            .infos
+            .iter()
+            .map(|i| i.tokens.as_slice())
+            .collect();
+        let (words, mask) = self.language.encode(self.agent, &tokens, self.device);
+        let lang = self.agent.prepare_language(words, mask);
+        let names = self.setup.names.as_deref().map(NameEmbeddings::dim);
+        replay(self.agent, &lang, rolls, names, Grouping::Batched)
+    }
+
+    /// Each episode's goal distance at its start.
+    fn start_distances(&self) -> Vec<f64> {
+        let world = &self.setup.loaded.world;
+        self.shard
+            .eps
+            .iter()
+            .zip(self.shard.infos)
+            .map(|(e, i)| {
+                world
+                    .graph(&e.scan)
+                    .map_or(0.0, |g| i.goal_distance(g, i.start))
+            })
+            .collect()
+    }
+
+    /// DAgger: the teacher's rollout weighted `ml_weight` and, from `student_from` on, the
+    /// sampled student's weighted `student_weight` (not rolled out at all at weight 0).
+    fn dagger(&self, it: usize, rng: &mut ChaCha8Rng) -> Result<(Objective, Vec<Rollout>)> {
+        let t = &self.setup.config.train;
+        let (b, d0) = (self.shard.batch, self.start_distances());
+        let mut rolled = vec![self.rollout(Drive::Teacher { detour: t.detour }, rng)?];
+        if t.student_weight > 0.0 && it >= t.student_from {
+            rolled.push(self.rollout(Drive::Sample, rng)?);
+        }
+        let outs = self.replay(&rolled.iter().collect::<Vec<_>>());
+        let teacher = dagger_objective(&rolled[0], &outs[0], &t.loss, &d0, b, self.device);
+        let student = rolled.get(1).and_then(|s| {
             let w = t.student_loss.as_ref().unwrap_or(&t.loss);
-            dagger_objective(s, &outs[1], w, &d0, b, device)
+            dagger_objective(s, &outs[1], w, &d0, b, self.device)
         });
-        match (ot, os) {
+        let teacher = teacher.map(|o| Objective {
+            total: o.total.mul_scalar(t.ml_weight as f32),
+            parts: o
+                .parts
+                .into_iter()
+                .map(|(k, v)| (format!("teacher_{k}"), v))
+                .collect(),
+        });
+        let objective = match (teacher, student) {
             (Some(a), Some(s)) => {
                 let mut parts = s.parts;
-                for (k, v) in a.parts {
-                    parts.insert(format!("teacher_{k}"), v);
-                }
+                parts.extend(a.parts);
                 Objective {
-                    total: a.total.mul_scalar(t.ml_weight as f32)
-                        + s.total.mul_scalar(t.student_weight as f32),
+                    total: a.total + s.total.mul_scalar(t.student_weight as f32),
                     parts,
                 }
             }
-            (Some(o), None) => Objective {
-                total: o.total.mul_scalar(t.ml_weight as f32),
-                parts: o
-                    .parts
-                    .into_iter()
-                    .map(|(k, v)| (format!("teacher_{k}"), v))
-                    .collect(),
-            },
-            (None, Some(o)) => o,
+            (Some(o), None) | (None, Some(o)) => o,
             (None, None) => return Err(TrainError::Invalid("a rollout made no decision".into())),
-        }
-    } else {
-        log["phase"] = "a2c".into();
-        let s = roll(Drive::Sample, &mut rng)?;
-        count(&s);
-        log["train_sr"] = success_rate(eps, &s.final_distance).into();
-        let rules: Vec<_> = eps.iter().map(|e| e.rule).collect();
+        };
+        Ok((objective, rolled))
+    }
+
+    /// A2C (`L_fine`) over one sampled rollout; the actor's terms wait for the critic's
+    /// warm-up.
+    fn a2c(&self, it: usize, rng: &mut ChaCha8Rng) -> Result<(Objective, Vec<Rollout>)> {
+        let t = &self.setup.config.train;
+        let s = self.rollout(Drive::Sample, rng)?;
+        let rules: Vec<_> = self.shard.eps.iter().map(|e| e.rule).collect();
         let settings = A2cSettings {
             gamma: t.gamma,
             entropy: t.entropy,
@@ -176,12 +217,10 @@ pub fn iteration(
             rules: &rules,
             weights: &t.loss,
         };
-        let outs = replayed(&[&s]);
-        a2c_objective(&s, &outs[0], &settings, &d0, b, device)
-            .ok_or_else(|| TrainError::Invalid("a rollout made no decision".into()))?
-    };
-    log["loss"] = json!(objective.parts);
-    log["episodes"] = moves.1.into();
-    log["moves"] = moves.0.into();
-    Ok((objective, log))
+        let outs = self.replay(&[&s]);
+        let d0 = self.start_distances();
+        let o = a2c_objective(&s, &outs[0], &settings, &d0, self.shard.batch, self.device)
+            .ok_or_else(|| TrainError::Invalid("a rollout made no decision".into()))?;
+        Ok((o, vec![s]))
+    }
 }
