@@ -1,5 +1,5 @@
 //! `features sos`, `analyze nav-score` end to end, and the SOS against the independent NumPy
-//! implementation of DESIGN.md section 3 (scripts/reference/sos_numpy.py).
+//! implementation of docs/DESIGN.md section 3 (scripts/reference/sos_numpy.py).
 
 mod common;
 

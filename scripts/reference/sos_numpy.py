@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Independent NumPy implementation of the Scene Object Spectrum (DESIGN.md section 3), for
+"""Independent NumPy implementation of the Scene Object Spectrum (docs/DESIGN.md section 3), for
 checking `meta-explore features sos` and as the baseline of `meta-explore bench sos`.
 
 Reads REVERIE BBox files ({scan}_{viewpoint}.json) and matterport/category_mapping.tsv from

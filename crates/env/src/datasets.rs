@@ -1,4 +1,4 @@
-//! Loaders for R2R, REVERIE v2 and SOON episode files (DESIGN.md section 6), and the folder
+//! Loaders for R2R, REVERIE v2 and SOON episode files (docs/DESIGN.md section 6), and the folder
 //! layout of a data directory (`../shared/data`, `scripts/fetch_data.sh`, `data synth`).
 
 use crate::episode::{Dataset, Episode, SoonBox, SuccessRule, Target};

@@ -31,7 +31,7 @@ impl Dataset {
     }
 }
 
-/// Success radius in metres for R2R and SOON (DESIGN.md section 2).
+/// Success radius in metres for R2R and SOON (docs/DESIGN.md section 2).
 pub const SUCCESS_RADIUS: f64 = 3.0;
 
 /// A target object box of SOON at one goal viewpoint: angles of its centre and corners.

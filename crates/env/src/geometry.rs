@@ -1,4 +1,4 @@
-//! Matterport3DSimulator's angle conventions (DESIGN.md section 2), as pure functions.
+//! Matterport3DSimulator's angle conventions (docs/DESIGN.md section 2), as pure functions.
 //!
 //! Heading is measured from +y, clockwise positive; elevation up positive; radians. The 36
 //! discrete views are `v = h + 12 * e` with heading `h * 30 deg` and elevation `(e - 1) * 30 deg`.

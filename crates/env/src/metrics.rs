@@ -1,4 +1,4 @@
-//! Navigation metrics as pure functions over a graph's geodesic distances (DESIGN.md
+//! Navigation metrics as pure functions over a graph's geodesic distances (docs/DESIGN.md
 //! section 7). Paths are node indices of one [`NavGraph`]; a path never is empty.
 //!
 //! Definitions follow the R2R evaluation (Anderson et al. 2018), nDTW/SDTW (Ilharco et al.

@@ -9,7 +9,7 @@
 //!   metres (an object in the next room is reached through its door, a long way round;
 //!   another floor is reached by the stairs).
 //!
-//! Each such object gets one box in the view its direction falls in (DESIGN.md 2), centred
+//! Each such object gets one box in the view its direction falls in (docs/DESIGN.md 2), centred
 //! on its direction and as large as an object of [`NOMINAL_SIZE`] metres at its distance
 //! looks: near objects weigh more in the area half of the `objects` features
 //! ([`crate::features::object_view_features`]), and `objects_named`'s name means count them

@@ -1,4 +1,4 @@
-//! The heads on the cross-modal node states `H_t` (Sec. 3.2, DESIGN.md 4): exploration policy,
+//! The heads on the cross-modal node states `H_t` (Sec. 3.2, docs/DESIGN.md 4): exploration policy,
 //! mode selector, progress monitor, object grounding, critic.
 
 use crate::attention::MASK_BIAS;

@@ -1,4 +1,4 @@
-//! Node tokens of the topological map (DESIGN.md 4): `[stop] + visited + observed`, each the
+//! Node tokens of the topological map (docs/DESIGN.md 4): `[stop] + visited + observed`, each the
 //! visual embedding + a location encoding + a step embedding; token 0 is the stop token.
 
 use burn::module::{Module, Param};

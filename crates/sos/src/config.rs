@@ -1,4 +1,4 @@
-//! The knobs of the Scene Object Spectrum (DESIGN.md section 3), as one typed config.
+//! The knobs of the Scene Object Spectrum (docs/DESIGN.md section 3), as one typed config.
 
 use crate::reference::ReferenceKind;
 use serde::{Deserialize, Serialize};

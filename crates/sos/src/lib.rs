@@ -1,5 +1,5 @@
 //! `me-sos`: the Scene Object Spectrum of Meta-Explore (Sec. 3.3, supplementary 1.2), pinned
-//! in DESIGN.md section 3.
+//! in docs/DESIGN.md section 3.
 //!
 //! - [`pano`]: a box in one of the 36 views -> a rectangle of the panorama.
 //! - [`spectrum`]: [`scene_object_spectrum`] — per-category masks, 2D FFT, `(K, eta)` matrix.

@@ -1,5 +1,5 @@
 //! From a box in one of the 36 discrete views to a rectangle of panorama cells
-//! (DESIGN.md 3.1, supplementary 1.2 "coordinate transformation").
+//! (docs/DESIGN.md 3.1, supplementary 1.2 "coordinate transformation").
 //!
 //! Camera model (Matterport3DSimulator): 640 x 480 images, vertical field of view 60 degrees,
 //! view `i` looks at heading `30 deg * (i % 12)` and elevation `30 deg * (i / 12 - 1)`.

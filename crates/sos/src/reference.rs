@@ -122,7 +122,7 @@ impl SosStats {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ReferenceKind {
-    /// DESIGN.md 3.5: the SOS of one median-size box (default).
+    /// docs/DESIGN.md 3.5: the SOS of one median-size box (default).
     #[default]
     Fft,
     /// The paper's closed form `1(k = i) * lambda * sinc(j/2 - eta/4)` with lambda the median

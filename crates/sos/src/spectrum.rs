@@ -1,4 +1,4 @@
-//! The Scene Object Spectrum of a viewpoint (Sec. 3.3, DESIGN.md 3.2-3.4): per category a
+//! The Scene Object Spectrum of a viewpoint (Sec. 3.3, docs/DESIGN.md 3.2-3.4): per category a
 //! binary panorama mask, its 2D FFT, `ln(1 + |F|)`, the mean over vertical frequencies, the
 //! first `eta` horizontal frequencies, divided by `ln(1 + W * H)`.
 

@@ -1,4 +1,4 @@
-//! Reference SOS (DESIGN.md 3.5): medians, the FFT form, the paper's sinc form, and that the
+//! Reference SOS (docs/DESIGN.md 3.5): medians, the FFT form, the paper's sinc form, and that the
 //! two rank categories alike.
 
 use me_sos::pano::PanoRect;

@@ -1,4 +1,4 @@
-//! SOS on hand-checkable masks (DESIGN.md 3): every expectation is a closed form or an
+//! SOS on hand-checkable masks (docs/DESIGN.md 3): every expectation is a closed form or an
 //! independent direct DFT.
 
 use me_sos::pano::PanoRect;

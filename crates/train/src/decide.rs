@@ -241,7 +241,7 @@ struct ChoiceInputs<'a> {
 
 /// The teacher's token: the expert's, or with probability `detour` (when the expert does not
 /// stop) a random allowed token off the ground-truth `path` (mode-selector demonstrations,
-/// DESIGN.md 5).
+/// docs/DESIGN.md 5).
 pub fn teacher_choice(
     tokens: &MapTokens,
     expert: usize,

@@ -1,4 +1,4 @@
-//! The expert that labels every student step in DAgger (DESIGN.md 5): among the tokens the
+//! The expert that labels every student step in DAgger (docs/DESIGN.md 5): among the tokens the
 //! policy may choose, the map node minimising `d(cur, v) + d(v, goal)` (true geodesic
 //! distances), or stop once the agent stands at a goal.
 

@@ -1,4 +1,4 @@
-//! One worker's share of a training iteration (Sec. 3.4, DESIGN.md 5), read top to bottom:
+//! One worker's share of a training iteration (Sec. 3.4, docs/DESIGN.md 5), read top to bottom:
 //! the rollouts of its episodes, forward-only (the teacher, then the sampled student for
 //! DAgger; the sampled rollout for A2C); one batched pass with gradients over every recorded
 //! decision ([`crate::replay`]); their objective, normalised by the whole batch so that the

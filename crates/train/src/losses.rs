@@ -1,4 +1,4 @@
-//! The training losses of Sec. 3.4 (DESIGN.md 5) as tensor functions, each a scalar `[1]`.
+//! The training losses of Sec. 3.4 (docs/DESIGN.md 5) as tensor functions, each a scalar `[1]`.
 
 use burn::prelude::*;
 use burn::tensor::activation::log_softmax;

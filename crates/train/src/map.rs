@@ -1,4 +1,4 @@
-//! The topological map of an episode (Sec. 3.2, DESIGN.md 4): visited nodes and
+//! The topological map of an episode (Sec. 3.2, docs/DESIGN.md 4): visited nodes and
 //! unvisited-but-observed neighbours, the edges seen so far, shortest paths inside the map,
 //! last-visit step ids and per-node embeddings (visited: the panorama's; observed: the running
 //! mean of the candidate views that saw it). [`TopoMap::tokens`] lays it out as the model's
@@ -8,7 +8,7 @@ use me_env::geometry::{distance, elevation_of, heading_of, sub, wrap_pi};
 use me_env::NavGraph;
 use std::collections::HashMap;
 
-/// Scales of the location encoding (DESIGN.md 4): metres / 30, hops / 10.
+/// Scales of the location encoding (docs/DESIGN.md 4): metres / 30, hops / 10.
 pub const DISTANCE_SCALE: f64 = 30.0;
 pub const HOP_SCALE: f64 = 10.0;
 

@@ -15,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
-/// Success distance of nDS (DESIGN.md 3.7).
+/// Success distance of nDS (docs/DESIGN.md 3.7).
 pub const D_SUCCESS: f64 = 3.0;
 
 /// One episode ready for scoring: its graph, ground truth, the SOS of every graph node

@@ -1,4 +1,4 @@
-//! The training objectives of Sec. 3.4 (DESIGN.md 5) over a finished [`Rollout`]: DAgger's
+//! The training objectives of Sec. 3.4 (docs/DESIGN.md 5) over a finished [`Rollout`]: DAgger's
 //! `L_mode + L_progress + L_corr + L_IL (+ L_OG)` and A2C's
 //! `L_fine = L_mode + L_progress + L_RL + critic`. Sums over decisions, averaged per episode.
 
@@ -127,7 +127,7 @@ fn grounding_term(
     labelled_ce(o.object_logits.as_ref()?, &d.object_target, batch, device)
 }
 
-/// DAgger's objective (DESIGN.md 5) of one rollout, from the model's outputs `outs` at its
+/// DAgger's objective (docs/DESIGN.md 5) of one rollout, from the model's outputs `outs` at its
 /// decisions ([`crate::replay`]). `d0`: each episode's start distance.
 pub fn dagger_objective(
     r: &Rollout,
@@ -171,7 +171,7 @@ pub struct A2cSettings<'a> {
     pub weights: &'a LossWeights,
 }
 
-/// A2C's `L_fine` (DESIGN.md 5): rewards from geodesic progress between decisions and +-2 for
+/// A2C's `L_fine` (docs/DESIGN.md 5): rewards from geodesic progress between decisions and +-2 for
 /// the stop, discounted returns (0 after a stop or a budget cut), the critic as baseline.
 /// `parts` also holds the mean episode return, for the log.
 pub fn a2c_objective(

@@ -1,4 +1,4 @@
-//! Optimisation helpers (DESIGN.md 5): global-norm gradient clipping — burn's
+//! Optimisation helpers (docs/DESIGN.md 5): global-norm gradient clipping — burn's
 //! `GradientClippingConfig::Norm` clips each tensor on its own — and warm-up + linear decay.
 
 use burn::module::{Module, ModuleVisitor, Param};

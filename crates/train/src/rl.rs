@@ -1,4 +1,4 @@
-//! A2C finetuning signals (Sec. 3.4, DESIGN.md 5): per-step rewards from geodesic progress,
+//! A2C finetuning signals (Sec. 3.4, docs/DESIGN.md 5): per-step rewards from geodesic progress,
 //! discounted returns, advantages against the critic.
 
 /// Reward of one step. `stop`: `None` for a move, else whether the stop succeeds under the

@@ -1,4 +1,4 @@
-//! The Meta-Explore agent loop (Algorithm 1 of the supplementary, DESIGN.md 4) over a batched
+//! The Meta-Explore agent loop (Algorithm 1 of the supplementary, docs/DESIGN.md 4) over a batched
 //! environment, forward-only: the mode selector gates exploration (pick a node token or stop)
 //! against exploitation (pick a local goal with the configured policy); either way the agent
 //! walks the map's shortest path one edge per step, each edge counting toward the budget `T`
@@ -30,7 +30,7 @@ use rand_chacha::ChaCha8Rng;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Drive {
     /// The expert's token (teacher forcing), with a detour off the ground-truth path at a
-    /// step with probability `detour` (mode-selector demonstrations, DESIGN.md 5).
+    /// step with probability `detour` (mode-selector demonstrations, docs/DESIGN.md 5).
     Teacher { detour: f64 },
     /// Sampled from the policy (DAgger student, A2C).
     Sample,

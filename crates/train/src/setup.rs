@@ -138,7 +138,7 @@ impl Setup {
             }
         };
         let feature_kind = config.data.features.as_str();
-        // `objpos*`: the BBox objects plus every named objpos object in sight (DESIGN.md 3).
+        // `objpos*`: the BBox objects plus every named objpos object in sight (docs/DESIGN.md 3).
         let annotations = if feature_kind.starts_with("objpos") {
             phase("placing objpos objects");
             Arc::new(dense_annotations(&loaded.world, &config.data.objpos))

@@ -1,4 +1,4 @@
-//! The training loop (Sec. 3.4, DESIGN.md 5): `train.iters` DAgger iterations (a teacher
+//! The training loop (Sec. 3.4, docs/DESIGN.md 5): `train.iters` DAgger iterations (a teacher
 //! rollout weighted `ml_weight` plus a sampled student rollout labelled by the expert), then
 //! `train.a2c_iters` A2C iterations; AdamW with warm-up + linear decay and global-norm
 //! clipping; checkpoints, `best.bpk` and `metrics.jsonl` in the run folder.
