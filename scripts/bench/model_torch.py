@@ -71,6 +71,20 @@ class CrossLayer(nn.Module):
         return self.ffn_norm(x + self.ffn_out(F.gelu(self.ffn_in(x)))), p
 
 
+def map_states(m, visual, loc, steps, nmask, words, wbias, dist):
+    """Node tokens (slot 0 = stop) through `m`'s cross-modal layers: the states H_t
+    [B, N, D] and the masked exploration logits [B, N]. `m` has stop, location, step,
+    node_norm, cross and explore (the agent here and train_twin.py's map agent)."""
+    n = visual.shape[1]
+    is_stop = torch.zeros(1, n, 1)
+    is_stop[0, 0] = 1
+    h = m.node_norm(visual * (1 - is_stop) + m.stop * is_stop + m.location(loc) + m.step(steps))
+    nbias = (~nmask).float()[:, None, None, :] * -1e4
+    for layer in m.cross:
+        h, _ = layer(h, words, wbias, nbias, dist)
+    return h, m.explore(h).squeeze(-1).masked_fill(~nmask, -2e4)
+
+
 def ffn(d, out=1):
     return nn.Sequential(nn.Linear(d, d), nn.ReLU(), nn.LayerNorm(d), nn.Linear(d, out))
 
@@ -108,15 +122,8 @@ class Agent(nn.Module):
             p = layer(p)
         visual = visual.clone()
         visual[:, 1] = p.mean(1)
-        n = visual.shape[1]
-        is_stop = torch.zeros(1, n, 1)
-        is_stop[0, 0] = 1
-        h = self.node_norm(visual * (1 - is_stop) + self.stop * is_stop + self.location(loc) + self.step(steps))
-        nbias = (~nmask).float()[:, None, None, :] * -1e4
-        for layer in self.cross:
-            h, _ = layer(h, x, wbias, nbias, dist)
+        h, logits = map_states(self, visual, loc, steps, nmask, x, wbias, dist)
         t0 = h[:, 0]
-        logits = self.explore(h).squeeze(-1).masked_fill(~nmask, -2e4)
         obj = self.obj_norm(self.category(steps[:, :5]) + self.geometry(loc[:, :5])) + h[:, 1:2]
         return (logits.softmax(-1).sum() + torch.sigmoid(self.mode(t0)).sum() + torch.sigmoid(self.progress(t0)).sum()
                 + self.critic(t0).sum() + self.grounding(obj).sum())

@@ -26,7 +26,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from model_torch import CrossLayer, EncoderLayer, ffn  # noqa: E402  the same layers as `bench model`
+from model_torch import CrossLayer, EncoderLayer, ffn, map_states  # noqa: E402  the same layers as `bench model`
 
 
 class MapAgent(nn.Module):
@@ -53,14 +53,7 @@ class MapAgent(nn.Module):
         return p
 
     def step_loss(self, words, wbias, visual, loc, steps, nmask, dist, target):
-        n = visual.shape[1]
-        is_stop = torch.zeros(1, n, 1)
-        is_stop[0, 0] = 1
-        h = self.node_norm(visual * (1 - is_stop) + self.stop * is_stop + self.location(loc) + self.step(steps))
-        nbias = (~nmask).float()[:, None, None, :] * -1e4
-        for layer in self.cross:
-            h, _ = layer(h, words, wbias, nbias, dist)
-        logits = self.explore(h).squeeze(-1).masked_fill(~nmask, -2e4)
+        h, logits = map_states(self, visual, loc, steps, nmask, words, wbias, dist)
         t0 = h[:, 0]
         mode = torch.sigmoid(self.mode(t0)).squeeze(-1)
         progress = torch.sigmoid(self.progress(t0)).squeeze(-1)

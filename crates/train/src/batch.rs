@@ -6,6 +6,7 @@ use burn::prelude::*;
 use burn::tensor::{Bool, TensorData};
 use me_model::node::LOCATION_DIM;
 use me_model::{MapInput, StepInput};
+use std::borrow::Borrow;
 
 /// [`map_input`] with the words `[B, L, D]` and their mask `[B, L]`.
 pub fn step_input(
@@ -25,9 +26,13 @@ pub fn step_input(
 /// Pads the maps to the largest token count `N`: padding tokens are masked out of attention
 /// (`node_mask`) and of the policy (`allowed`). The visual embeddings are the maps' own
 /// (host values, no gradient).
-pub fn map_input(maps: &[MapTokens], dim: usize, device: &Device) -> MapInput {
+pub fn map_input<M: Borrow<MapTokens>>(maps: &[M], dim: usize, device: &Device) -> MapInput {
     let b = maps.len();
-    let n = maps.iter().map(|m| m.nodes.len()).max().unwrap_or(1);
+    let n = maps
+        .iter()
+        .map(|m| m.borrow().nodes.len())
+        .max()
+        .unwrap_or(1);
     let mut visual = vec![0.0f32; b * n * dim];
     let mut location = vec![0.0f32; b * n * LOCATION_DIM];
     let mut steps = vec![0i64; b * n];
@@ -36,6 +41,7 @@ pub fn map_input(maps: &[MapTokens], dim: usize, device: &Device) -> MapInput {
     let mut distances = vec![0.0f32; b * n * n];
     let mut current = vec![0.0f32; b * n];
     for (i, m) in maps.iter().enumerate() {
+        let m = m.borrow();
         let t = m.nodes.len();
         visual[i * n * dim..(i * n + t) * dim].copy_from_slice(&m.visual);
         location[i * n * LOCATION_DIM..(i * n + t) * LOCATION_DIM].copy_from_slice(&m.location);

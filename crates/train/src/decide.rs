@@ -61,13 +61,13 @@ impl Looper<'_> {
         let objects: Vec<_> = d
             .obs
             .iter()
-            .filter(|_| self.opts.ground)
-            .map(|o| node_objects(o, self.opts.names))
+            .filter(|_| self.x.opts.ground)
+            .map(|o| node_objects(o, self.x.opts.names))
             .collect();
         let outs = self.model_outputs(&d.rows, &tokens, &objects);
         let mut step = DecisionStep::with_capacity(d.rows.len());
         for (r, (&i, o)) in d.rows.iter().zip(&d.obs).enumerate() {
-            let (g, info, here) = (env.graph(i), &self.infos[i], o.node);
+            let (g, info, here) = (env.graph(i), &self.x.infos[i], o.node);
             let tok = &tokens[r];
             let walk = &mut walks[i];
             let expert = (!info.goals.is_empty()).then(|| teacher_token(g, tok, here, &info.goals));
@@ -135,17 +135,14 @@ impl Looper<'_> {
         tokens: &[MapTokens],
         objects: &[NodeObjects],
     ) -> Option<HostOutputs> {
-        let model = self.model.as_ref()?;
-        let mut input = map_input(tokens, self.dim, self.device);
-        input.objects = self.opts.ground.then(|| {
-            object_tokens(
-                objects,
-                self.opts.names.map(NameEmbeddings::dim),
-                self.device,
-            )
-        });
-        let lang = model.language.select(indices(rows, self.device));
-        let out = model.agent.step_map(&lang, input);
+        let language = self.language.as_ref()?;
+        let (opts, device) = (&self.x.opts, self.x.device);
+        let mut input = map_input(tokens, self.dim, device);
+        input.objects = opts
+            .ground
+            .then(|| object_tokens(objects, opts.names.map(NameEmbeddings::dim), device));
+        let lang = language.select(indices(rows, device));
+        let out = self.x.agent.step_map(&lang, input);
         Some(HostOutputs {
             width: out.logits.dims()[1],
             probs: host(softmax(out.logits.clone(), 1)),
@@ -162,8 +159,8 @@ impl Looper<'_> {
         if x.walk.forced {
             return Choice::Forced;
         }
-        let exploit = self.opts.exploit;
-        let gated = !matches!(self.opts.drive, Drive::Teacher { .. })
+        let exploit = self.x.opts.exploit;
+        let gated = !matches!(self.x.opts.drive, Drive::Teacher { .. })
             && exploit != ExploitPolicy::None
             && !x.walk.after_exploit
             && x.p_explore < 0.5;
@@ -178,7 +175,11 @@ impl Looper<'_> {
                 start: x.info.start,
                 current: x.obs.node,
                 progress: &x.walk.progress,
-                spectra: self.spectra.get(&x.obs.scan).map_or(&[], |v| v.as_slice()),
+                spectra: self
+                    .x
+                    .spectra
+                    .get(&x.obs.scan)
+                    .map_or(&[], |v| v.as_slice()),
                 references: &x.info.references,
                 chosen: &x.walk.chosen,
                 goals: &x.info.goals,
@@ -192,7 +193,7 @@ impl Looper<'_> {
                 };
             }
         }
-        let token = match self.opts.drive {
+        let token = match self.x.opts.drive {
             Drive::Teacher { detour } => {
                 teacher_choice(x.tokens, x.expert.unwrap_or(0), &x.info.path, detour, rng)
             }

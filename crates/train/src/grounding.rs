@@ -10,6 +10,7 @@ use me_env::names::NameEmbeddings;
 use me_model::agent::ObjectTokens;
 use me_model::heads::OBJECT_GEOMETRY_DIM;
 use me_sos::pano::{focal_length, pixel_angles, view_angles, IMAGE_HEIGHT, IMAGE_WIDTH};
+use std::borrow::Borrow;
 use std::f64::consts::{PI, TAU};
 
 /// The objects visible from one viewpoint, in annotation order.
@@ -91,16 +92,22 @@ pub fn node_objects(obs: &Observation, names: Option<&NameEmbeddings>) -> NodeOb
 /// Padded tokens `[B, O]` of several nodes (`O` >= 1; a node without objects has none valid,
 /// and its grounding logits are all masked).
 /// `name_dim`: the width `E` of the name embeddings (`None`: tokens without names).
-pub fn object_tokens(
-    nodes: &[NodeObjects],
+pub fn object_tokens<N: Borrow<NodeObjects>>(
+    nodes: &[N],
     name_dim: Option<usize>,
     device: &Device,
 ) -> ObjectTokens {
     let b = nodes.len();
-    let o = nodes.iter().map(NodeObjects::len).max().unwrap_or(0).max(1);
+    let o = nodes
+        .iter()
+        .map(|n| n.borrow().len())
+        .max()
+        .unwrap_or(0)
+        .max(1);
     let names = name_dim.map(|e| {
         let mut v = vec![0f32; b * o * e];
         for (r, n) in nodes.iter().enumerate() {
+            let n = n.borrow();
             v[r * o * e..][..n.names.len()].copy_from_slice(&n.names);
         }
         Tensor::from_data(TensorData::new(v, [b, o, e]), device)
@@ -109,6 +116,7 @@ pub fn object_tokens(
     let mut geometry = vec![0f32; b * o * OBJECT_GEOMETRY_DIM];
     let mut mask = vec![false; b * o];
     for (r, n) in nodes.iter().enumerate() {
+        let n = n.borrow();
         categories[r * o..r * o + n.len()].copy_from_slice(&n.categories);
         geometry[r * o * OBJECT_GEOMETRY_DIM..][..n.geometry.len()].copy_from_slice(&n.geometry);
         mask[r * o..r * o + n.len()].fill(true);

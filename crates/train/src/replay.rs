@@ -6,7 +6,7 @@
 //! views seen at that step.
 
 use crate::batch::map_input;
-use crate::grounding::object_tokens;
+use crate::grounding::{object_tokens, NodeObjects};
 use crate::map::{MapTokens, MEAN_VIEW};
 use crate::rollout::{PanoramaRecord, Rollout};
 use crate::tensors::{floats, indices, ints};
@@ -50,7 +50,10 @@ pub fn replay(
         })
         .collect();
     let panoramas: Vec<&PanoramaRecord> = rollouts.iter().flat_map(|r| &r.panoramas).collect();
-    let table = panorama_table(agent, &panoramas, &device);
+    let Some(table) = panorama_table(agent, &panoramas, &device) else {
+        // No panorama, no decision.
+        return rollouts.iter().map(|_| Vec::new()).collect();
+    };
     let steps: Vec<(usize, usize)> = rollouts
         .iter()
         .enumerate()
@@ -77,9 +80,8 @@ pub fn replay(
                 })
             })
             .collect();
-        let Some(table) = &table else { break };
         let objects = objects(rollouts, &group, name_dim, &device);
-        let out = group_step(agent, language, table, &rows, objects);
+        let out = group_step(agent, language, &table, &rows, objects);
         let mut start = 0;
         for &(r, k) in &group {
             let n = rollouts[r].decisions[k].rows.len();
@@ -138,9 +140,9 @@ fn objects(
         let d = &rollouts[r].decisions[k];
         d.objects.len() == d.rows.len()
     });
-    let all: Vec<_> = group
+    let all: Vec<&NodeObjects> = group
         .iter()
-        .flat_map(|&(r, k)| rollouts[r].decisions[k].objects.iter().cloned())
+        .flat_map(|&(r, k)| &rollouts[r].decisions[k].objects)
         .collect();
     (grounds && !all.is_empty()).then(|| object_tokens(&all, name_dim, device))
 }
@@ -166,7 +168,7 @@ fn group_step(
 ) -> StepOutput {
     let device = table.device();
     let dim = table.dims()[1];
-    let maps: Vec<MapTokens> = rows.iter().map(|r| r.tokens.clone()).collect();
+    let maps: Vec<&MapTokens> = rows.iter().map(|r| r.tokens).collect();
     let mut input = map_input(&maps, dim, &device);
     input.node_visual = node_visual(table, rows, input.node_visual.dims()[1]);
     input.objects = objects;

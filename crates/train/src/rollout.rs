@@ -133,21 +133,11 @@ pub struct Rollout {
     pub final_distance: Vec<f64>,
 }
 
-/// The model of a rollout, forward-only: the agent (on a backend without a tape) and the
-/// batch's language, prepared once per rollout.
-pub(crate) struct ForwardModel<'a> {
-    pub agent: &'a Agent,
-    pub language: LanguageCache,
-}
-
-/// What a rollout reads besides the environment: the model (none when the teacher drives),
-/// the episodes' facts and the options.
+/// What a rollout reads besides the environment: its inputs and, when the model runs (not
+/// for the teacher), the batch's language prepared once per rollout.
 pub(crate) struct Looper<'a> {
-    pub model: Option<ForwardModel<'a>>,
-    pub infos: &'a [EpisodeInfo],
-    pub spectra: &'a NodeSpectra,
-    pub opts: RolloutOptions<'a>,
-    pub device: &'a Device,
+    pub x: RolloutInputs<'a>,
+    pub language: Option<LanguageCache>,
     /// Map width `D` and step embeddings of the agent.
     pub dim: usize,
     pub max_embed: usize,
@@ -172,20 +162,14 @@ pub struct RolloutInputs<'a> {
 pub fn rollout(x: RolloutInputs<'_>, env: &mut BatchEnv, rng: &mut ChaCha8Rng) -> Result<Rollout> {
     let b = env.len();
     let agent = x.agent;
-    let model = (!matches!(x.opts.drive, Drive::Teacher { .. })).then(|| {
+    let language = (!matches!(x.opts.drive, Drive::Teacher { .. })).then(|| {
         let tokens: Vec<&[u32]> = x.infos.iter().map(|i| i.tokens.as_slice()).collect();
         let (words, mask) = x.language.encode(agent, &tokens, x.device);
-        ForwardModel {
-            agent,
-            language: agent.prepare_language(words, mask),
-        }
+        agent.prepare_language(words, mask)
     });
     let looper = Looper {
-        model,
-        infos: x.infos,
-        spectra: x.spectra,
-        opts: x.opts,
-        device: x.device,
+        x,
+        language,
         dim: agent.nodes.stop.val().dims()[0],
         max_embed: agent.nodes.step.weight.val().dims()[0],
     };
@@ -262,10 +246,10 @@ impl Looper<'_> {
             return;
         }
         let dim = self.dim;
-        let encoded = self.model.as_ref().map(|m| {
+        let encoded = self.language.as_ref().map(|_| {
             let refs: Vec<&Observation> = fresh.iter().map(|&k| &obs[k]).collect();
-            let pb = panorama_batch(&refs, feature_width(obs), self.device);
-            let views = m.agent.encode_panorama(pb.views, pb.angles, pb.nav);
+            let pb = panorama_batch(&refs, env.feature_dim(), self.x.device);
+            let views = self.x.agent.encode_panorama(pb.views, pb.angles, pb.nav);
             host(views.reshape([fresh.len() * VIEWS, dim]))
         });
         let zeros = vec![0.0f32; VIEWS * dim];
@@ -338,11 +322,6 @@ fn finish(
         panoramas,
         final_distance,
     }
-}
-
-/// Feature width `F` of a batch of observations.
-pub fn feature_width(obs: &[Observation]) -> usize {
-    obs.first().map_or(0, |o| o.features.len() / VIEWS)
 }
 
 #[cfg(test)]
