@@ -6,8 +6,8 @@ use me_env::source::Loaded;
 use me_env::synth::SynthConfig;
 use me_env::Dataset;
 use me_sos::{SosConfig, SosExtractor, SosStats};
-use me_train::augment::AugmentConfig;
-use me_train::spectra::{build_stats, SpectrumMaker};
+use me_report::augment::AugmentConfig;
+use me_report::spectra::{build_stats, SpectrumMaker};
 use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -92,7 +92,7 @@ pub fn run(
         Ok(mut eps) => {
             eps.retain(|e| e.instr_id.ends_with("_0"));
             let stats = build_stats(world, &loaded.train_scans()?, &config);
-            let (r, _) = me_train::nav_analysis::run(
+            let (r, _) = me_report::nav_analysis::run(
                 world,
                 &eps,
                 &config,

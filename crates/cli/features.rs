@@ -13,7 +13,7 @@ use me_env::io::write_atomic;
 use me_env::scene_objects::{dense_annotations, ObjposConfig};
 use me_env::source::Loaded;
 use me_sos::{BoxSource, SosConfig, SosExtractor, SosStats};
-use me_train::spectra::{build_stats, SpectrumMaker};
+use me_report::spectra::{build_stats, SpectrumMaker};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -5,9 +5,9 @@ use me_env::io::write_atomic;
 use me_env::score::load_predictions;
 use me_env::source::Loaded;
 use me_train::config::RunConfig;
-use me_train::plot::Scatter;
-use me_train::record::EpisodeRecord;
-use me_train::viz::episode_svg;
+use me_report::plot::{bounds, running_mean, Scatter};
+use me_report::record::EpisodeRecord;
+use me_report::viz::episode_svg;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -97,34 +97,10 @@ pub fn viz(a: VizArgs) -> Result<ExitCode> {
         .unwrap_or_default();
     let g = loaded.world.graph(&ep.scan)?;
     let title = format!("{} ({split}): {}", a.episode, ep.instruction);
-    let title: String = title.chars().take(110).collect();
     let svg = episode_svg(g, &record, &traj, &ep.path, &title);
     write_atomic(&a.out, svg.as_bytes())?;
     eprintln!("wrote {}", a.out.display());
     Ok(ExitCode::SUCCESS)
-}
-
-/// A running mean over `k` points, for the noisy per-iteration losses.
-fn smooth(p: &[(f64, f64)], k: usize) -> Vec<(f64, f64)> {
-    (0..p.len())
-        .map(|i| {
-            let lo = i.saturating_sub(k - 1);
-            let ys = &p[lo..=i];
-            (
-                p[i].0,
-                ys.iter().map(|q| q.1).sum::<f64>() / ys.len() as f64,
-            )
-        })
-        .collect()
-}
-
-fn range(p: &[(f64, f64)]) -> ((f64, f64), (f64, f64)) {
-    let f = |sel: fn(&(f64, f64)) -> f64| {
-        p.iter()
-            .map(sel)
-            .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)))
-    };
-    (f(|q| q.0), f(|q| q.1))
 }
 
 /// (file stem, axis label, points, noisy: draw the points and a running mean).
@@ -187,8 +163,8 @@ pub fn plot(a: PlotArgs) -> Result<ExitCode> {
         if pts.is_empty() {
             continue;
         }
-        let ((x0, x1), (y0, y1)) = range(&pts);
-        let line = if noisy { smooth(&pts, 20) } else { pts.clone() };
+        let ((x0, x1), (y0, y1)) = bounds(&pts);
+        let line = if noisy { running_mean(&pts, 20) } else { pts.clone() };
         let svg = Scatter {
             title: &format!("{} — {label}", a.run.display()),
             x_label: "iteration",

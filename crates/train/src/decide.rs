@@ -9,7 +9,7 @@ use crate::expert::teacher_token;
 use crate::exploit::{local_goal, ExploitPolicy, GoalContext};
 use crate::grounding::{node_objects, object_tokens, NodeObjects};
 use crate::map::MapTokens;
-use crate::record::{Mode, StepRecord};
+use me_report::record::{Mode, StepRecord};
 use crate::rollout::{DecisionStep, Drive, Looper};
 use crate::setup::EpisodeInfo;
 use crate::tensors::{host, indices};

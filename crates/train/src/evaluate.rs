@@ -4,7 +4,7 @@
 use crate::error::Result;
 use crate::exploit::ExploitPolicy;
 use crate::language::WordCache;
-use crate::record::EpisodeRecord;
+use me_report::record::EpisodeRecord;
 use crate::rollout::{rollout, Drive, RolloutInputs, RolloutOptions};
 use crate::setup::{EpisodeInfo, Setup};
 use crate::trainer::derived_seed;

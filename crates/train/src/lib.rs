@@ -5,8 +5,8 @@
 //!   [`config`]; [`views`]: panorama inputs; [`map`]: the topological map; [`batch`]: maps
 //!   padded into the model's step input.
 //! - [`rollout`], [`decide`] and [`walk`]: the agent loop, forward-only (mode gate, exploration,
-//!   exploitation by [`exploit`], map paths walked edge by edge), leaving a [`record`] per
-//!   episode and the decisions' inputs; [`replay`]: the batched training pass over them;
+//!   exploitation by [`exploit`], map paths walked edge by edge), leaving a
+//!   [`me_report::record`] per episode and the decisions' inputs; [`replay`]: the batched training pass over them;
 //!   [`tensors`]: host <-> tensor helpers.
 //! - [`expert`] (DAgger labels), [`losses`], [`rl`] and [`objective`] (DAgger and A2C
 //!   objectives), [`iteration`] (one worker's rollouts and objective), [`workers`] (data
@@ -15,11 +15,10 @@
 //!   [`evaluate`].
 //! - [`language`] (the frozen encoder's instruction cache) and [`object_names`] (label
 //!   embeddings of the `objects_named` features).
-//! - [`spectra`]: viewpoint SOS from the environment's boxes; [`nav_analysis`] and
-//!   [`augment`]: the supplementary's Fig. 7; [`plot`] and [`viz`]: SVG charts and maps.
+//! - Viewpoint spectra ([`me_report::spectra`]), the navigation-score analysis and the
+//!   pictures live in `me-report`, which does not depend on burn.
 //! - [`error`]: the crate's error, naming files and keys.
 
-pub mod augment;
 pub mod batch;
 pub mod checkpoint;
 pub mod config;
@@ -34,20 +33,15 @@ pub mod language;
 pub mod loading;
 pub mod losses;
 pub mod map;
-pub mod nav_analysis;
 pub mod object_names;
 pub mod objective;
 pub mod optim;
-pub mod plot;
-pub mod record;
 pub mod replay;
 pub mod rl;
 pub mod rollout;
 pub mod setup;
-pub mod spectra;
 pub mod tensors;
 pub mod trainer;
 pub mod views;
-pub mod viz;
 pub mod walk;
 pub mod workers;

@@ -5,7 +5,7 @@
 use crate::config::{RunConfig, NAMED_NEEDS_MINILM};
 use crate::error::{Result, TrainError};
 use crate::object_names::embed_object_names;
-use crate::spectra::{build_stats, node_spectra, object_vocab, NodeSpectra, SpectrumMaker};
+use me_report::spectra::{build_stats, node_spectra, object_vocab, NodeSpectra, SpectrumMaker};
 use me_env::episode::Target;
 use me_env::features::{FeatureFile, FeatureSource};
 use me_env::names::NameEmbeddings;

@@ -3,7 +3,7 @@
 
 use crate::error::{Result, TrainError};
 use crate::map::TopoMap;
-use crate::record::{EpisodeRecord, Mode, StepRecord};
+use me_report::record::{EpisodeRecord, Mode, StepRecord};
 use me_env::batch::Action;
 use me_env::Episode;
 use std::collections::{HashSet, VecDeque};

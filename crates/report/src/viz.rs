@@ -3,14 +3,10 @@
 //! chosen by exploitation with their scores (S_nav for `spectral`) and the ground-truth path.
 
 use crate::record::{EpisodeRecord, Mode};
+use crate::svg::{chars_in, text_block, wrap};
 use me_env::NavGraph;
 use std::collections::HashMap;
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-}
 
 /// The SVG of `record` on graph `g`; `trajectory` and `gt_path` are viewpoint ids.
 pub fn episode_svg(
@@ -20,7 +16,11 @@ pub fn episode_svg(
     gt_path: &[String],
     title: &str,
 ) -> String {
-    let (w, h, m) = (720.0, 720.0, 40.0);
+    let (w, m) = (720.0, 40.0);
+    // The instruction can be long: the title wraps to the canvas and the map moves down.
+    let title = wrap(title, chars_in(w - 2.0 * m, 14.0));
+    let top = 18.0 * title.len().saturating_sub(1) as f64;
+    let h = 720.0 + top;
     let pos: Vec<[f64; 3]> = (0..g.len()).map(|n| g.position(n)).collect();
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for p in &pos {
@@ -31,16 +31,27 @@ pub fn episode_svg(
     }
     let span = (x1 - x0).max(y1 - y0).max(1e-6);
     let sx = |x: f64| m + (x - x0) / span * (w - 2.0 * m);
-    let sy = |y: f64| h - m - (y - y0) / span * (h - 2.0 * m);
+    let sy = |y: f64| h - m - (y - y0) / span * (h - top - 2.0 * m);
     let at = |id: &str| g.node(id).map(|n| (sx(pos[n][0]), sy(pos[n][1])));
+    let exploits = record
+        .steps
+        .iter()
+        .filter(|x| x.mode == Mode::Exploit)
+        .count();
+    let legend = wrap(
+        &format!(
+            "green: ground truth; dashed blue: trajectory; filled: visited; hollow: observed; \
+             red rings: local goals with their score ({exploits} exploitations)"
+        ),
+        chars_in(w - 2.0 * m, 11.0),
+    );
     let mut s = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{}\" \
          font-family=\"sans-serif\" font-size=\"11\">\n\
-         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
-         <text x=\"{m}\" y=\"24\" font-size=\"14\">{}</text>\n",
-        h + 40.0,
-        esc(title)
+         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n",
+        h + 14.0 * legend.len() as f64 + 16.0,
     );
+    s += &text_block(m, 24.0, 18.0, &title, "font-size=\"14\"");
     s += "<g stroke=\"#ddd\" stroke-width=\"1\">\n";
     for a in 0..g.len() {
         for b in g.neighbors(a).filter(|&b| b > a) {
@@ -101,16 +112,7 @@ pub fn episode_svg(
             }
         }
     }
-    let exploits = record
-        .steps
-        .iter()
-        .filter(|x| x.mode == Mode::Exploit)
-        .count();
-    s += &format!(
-        "<text x=\"{m}\" y=\"{}\">green: ground truth; dashed blue: trajectory; filled: visited; \
-         hollow: observed; red rings: local goals with their score ({exploits} exploitations)</text>\n",
-        h + 20.0
-    );
+    s += &text_block(m, h + 20.0, 14.0, &legend, "");
     s + "</svg>\n"
 }
 
@@ -149,6 +151,36 @@ mod tests {
             "t",
         );
         assert_eq!(svg.matches("<circle").count(), g.len() + 1);
-        assert!(svg.contains("0.125") && svg.contains("1 exploitations"));
+        assert!(svg.contains("0.125") && svg.contains("(1") && svg.contains("exploitations)"));
+    }
+
+    #[test]
+    fn a_long_title_wraps_inside_the_canvas() {
+        let g = line_graph();
+        let rec = EpisodeRecord {
+            instr_id: "x_0".into(),
+            scan: "s".into(),
+            steps: vec![],
+            counted_moves: 0,
+            map: vec![],
+            stopped: true,
+            object: None,
+        };
+        let title = "walk down the long hallway past the kitchen and the dining table ".repeat(4);
+        let svg = episode_svg(&g, &rec, &[], &[], &title);
+        let fit = crate::svg::chars_in(720.0 - 80.0, 14.0);
+        let head = &svg[..svg.find("</text>").unwrap()];
+        let lines: Vec<&str> = head
+            .split("<tspan")
+            .skip(1)
+            .map(|t| &t[t.find('>').unwrap() + 1..t.find("</tspan>").unwrap()])
+            .collect();
+        assert!(lines.len() >= 4, "{lines:?}");
+        assert!(lines.iter().all(|l| l.chars().count() <= fit));
+        // Every word of the title is drawn.
+        assert_eq!(
+            lines.join(" ").split_whitespace().count(),
+            title.split_whitespace().count()
+        );
     }
 }

@@ -1,0 +1,16 @@
+//! `me-report`: what runs leave behind and what is drawn from it, without burn.
+//!
+//! - [`record`]: the per-episode decision log that `eval` writes as `episodes.jsonl`.
+//! - [`spectra`]: viewpoint Scene Object Spectra from the environment's boxes (Sec. 3.3), for
+//!   the agent's exploitation and for the analyses.
+//! - [`nav_analysis`] and [`augment`]: S_nav against path fidelity on augmented trajectories
+//!   (supplementary Fig. 7).
+//! - [`plot`] and [`viz`]: SVG charts and top-down maps (Fig. 9); [`svg`]: what they share.
+
+pub mod augment;
+pub mod nav_analysis;
+pub mod plot;
+pub mod record;
+pub mod spectra;
+pub mod svg;
+pub mod viz;
