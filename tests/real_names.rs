@@ -25,7 +25,7 @@ fn reverie_names_are_embedded_and_reach_the_views() {
     let cfg = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/reverie.toml");
     let mut c = RunConfig::load(&cfg).unwrap();
     c.data.dir = Some(data.clone());
-    c.data.features = "objects_named".into();
+    c.data.features = me_train::config::FeatureKind::ObjectsNamed;
     let setup = Setup::open(c, &|_| {}).unwrap();
     let names = setup.names.clone().expect("objects_named embeds the names");
     let ann: &Annotations = &setup.loaded.world.annotations;

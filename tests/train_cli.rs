@@ -325,8 +325,13 @@ fn bad_configs_and_checkpoints_fail_cleanly() {
         &["nosuch"],
     );
     assert!(!never.exists(), "a failed start leaves no run folder");
-    // A checkpoint of another architecture: named tensors, nothing written.
+    // A checkpoint of another architecture: one paragraph naming the fields, nothing written.
+    // With a data folder named (unused by the synthetic world), which the run must not keep.
     let cfg = tiny_config(dir.path(), "");
+    let text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace("[data]\n", "[data]\ndir = \"/machine/specific\"\n");
+    std::fs::write(&cfg, text).unwrap();
     let run_dir = dir.path().join("r");
     run_ok(&[
         "train",
@@ -343,7 +348,7 @@ fn bad_configs_and_checkpoints_fail_cleanly() {
         .replace("cross_layers = 1", "cross_layers = 2");
     std::fs::write(&other, text).unwrap();
     let out = dir.path().join("never");
-    fails(
+    let err = fails(
         &[
             "eval",
             "--config",
@@ -353,9 +358,23 @@ fn bad_configs_and_checkpoints_fail_cleanly() {
             "--out",
             s(&out),
         ],
-        &["iter-000002.bpk"],
+        &[
+            "agent.json",
+            "cross_layers is 1 in the weights, 2 in the config",
+            "config.toml",
+        ],
     );
+    assert!(err.len() < 1500, "a paragraph, not a tensor list: {err}");
     assert!(!out.join("eval.md").exists());
+    // A saved run config names no machine's data folder.
+    let saved = std::fs::read_to_string(run_dir.join("config.toml")).unwrap();
+    assert!(!saved.lines().any(|l| l.starts_with("dir =")), "{saved}");
+    // A wrong enum value names the key and the allowed values.
+    std::fs::write(&bad, "[data]\nfeatures = \"pixels\"\n").unwrap();
+    fails(
+        &["train", "--config", s(&bad)],
+        &["bad.toml", "features", "pixels", "objpos_named"],
+    );
     fails(
         &[
             "eval",

@@ -138,7 +138,7 @@ pub fn run_cmd(cmd: AnalyzeCommand) -> Result<ExitCode> {
                 old.finish_and_clear();
             },
             || bar.lock().unwrap().inc(1),
-        );
+        )?;
         bar.lock().unwrap().finish_and_clear();
         let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.nds, p.s_nav)).collect();
         write_atomic(

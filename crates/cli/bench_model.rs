@@ -93,8 +93,9 @@ pub fn run(repeat: usize, python: &str, no_baseline: bool) -> Result<ExitCode> {
         l: 80,
         o: 5,
     };
-    #[allow(deprecated)]
-    let params = c.init(&Device::ndarray()).num_params();
+    let params = c
+        .init(&me_model::DeviceKind::Ndarray.device(false))
+        .num_params();
     let flops = train_step_flops(&c, s);
     println!(
         "agent: MiniLM-size language encoder ({} layers, hidden {}), {} panorama and {} cross-modal layers; {params} parameters",
@@ -107,9 +108,20 @@ pub fn run(repeat: usize, python: &str, no_baseline: bool) -> Result<ExitCode> {
         "step: batch {}, {} words, {} map nodes, {} objects; {:.1} GFLOP per training step (matmuls)",
         s.b, s.l, s.n, s.o, flops / 1e9
     );
-    #[allow(deprecated)]
-    let nd = time_device("ndarray", Device::ndarray().autodiff(), &c, s, repeat);
-    let fx = time_device("flex", Device::flex().autodiff(), &c, s, repeat);
+    let nd = time_device(
+        "ndarray",
+        me_model::DeviceKind::Ndarray.device(true),
+        &c,
+        s,
+        repeat,
+    );
+    let fx = time_device(
+        "flex",
+        me_model::DeviceKind::Flex.device(true),
+        &c,
+        s,
+        repeat,
+    );
     for (n, t) in [("ndarray", nd), ("flex", fx)] {
         println!("burn {n:8}: {:.1} GFLOP/s", flops / t / 1e9);
     }

@@ -5,9 +5,9 @@ use anyhow::{bail, Result};
 use me_env::source::Loaded;
 use me_env::synth::SynthConfig;
 use me_env::Dataset;
-use me_sos::{SosConfig, SosExtractor, SosStats};
 use me_report::augment::AugmentConfig;
 use me_report::spectra::{build_stats, SpectrumMaker};
+use me_sos::{SosConfig, SosStats};
 use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -30,7 +30,7 @@ pub fn run(
     let world = &loaded.world;
     let config = SosConfig::default();
     let no_stats = SosStats::default();
-    let maker = SpectrumMaker::new(world, &config, &no_stats);
+    let maker = SpectrumMaker::new(world, &config, &no_stats)?;
     let keys = maker.viewpoints();
     if keys.is_empty() {
         bail!("{}: no BBox viewpoints", data_dir.display());
@@ -52,7 +52,7 @@ pub fn run(
     );
     // One thread, first `limit` viewpoints in file-name order (as the NumPy script lists them).
     let sub = &keys[..limit.min(keys.len())];
-    let mut ex = SosExtractor::new(&config);
+    let mut ex = maker.extractor();
     let mut one = f64::INFINITY;
     for _ in 0..repeat.max(1) {
         let t = Instant::now();
@@ -100,7 +100,7 @@ pub fn run(
                 &AugmentConfig::default(),
                 |_, _| {},
                 || {},
-            );
+            )?;
             println!(
                 "S_nav: {} trajectories of {} R2R val_unseen paths in {:.2} s = {:.0} trajectories/s (with nDS)",
                 r.trajectories, r.episodes, r.seconds, r.trajectories_per_second

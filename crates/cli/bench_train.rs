@@ -82,7 +82,7 @@ struct Clocks<'a> {
 }
 
 impl TrainHooks for Clocks<'_> {
-    fn iteration(&self, _log: &serde_json::Value) {
+    fn iteration(&self, _log: &me_train::log::IterationLog) {
         if let Ok(mut c) = self.times.lock() {
             c.push((Instant::now(), cpu_seconds()));
         }
@@ -147,7 +147,7 @@ pub fn run(a: BenchTrainArgs) -> Result<ExitCode> {
     println!(
         "config {} ({} batch {}, T = {}), {} threads",
         a.config.config.display(),
-        setup.config.data.dataset,
+        setup.config.data.dataset.name(),
         setup.config.train.batch_size,
         setup.config.train.max_steps,
         rayon::current_num_threads()

@@ -12,8 +12,8 @@ use me_env::geometry::VIEWS;
 use me_env::io::write_atomic;
 use me_env::scene_objects::{dense_annotations, ObjposConfig};
 use me_env::source::Loaded;
-use me_sos::{BoxSource, SosConfig, SosExtractor, SosStats};
 use me_report::spectra::{build_stats, SpectrumMaker};
+use me_sos::{BoxSource, SosConfig, SosStats};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -239,11 +239,11 @@ pub fn run(cmd: FeaturesCommand) -> Result<ExitCode> {
     } else {
         SosStats::default()
     };
-    let maker = SpectrumMaker::new(world, &config, &stats);
+    let maker = SpectrumMaker::new(world, &config, &stats)?;
     if let (Some(scan), Some(vp)) = (scan, viewpoint) {
         let g = world.graph(&scan)?;
         g.require(&vp)?;
-        let mut ex = SosExtractor::new(&config);
+        let mut ex = maker.extractor();
         let (s, skipped) = maker.spectrum(&mut ex, &scan, &vp);
         let names = row_names(&config);
         if json {

@@ -4,10 +4,10 @@ use anyhow::{anyhow, Context, Result};
 use me_env::io::write_atomic;
 use me_env::score::load_predictions;
 use me_env::source::Loaded;
-use me_train::config::RunConfig;
 use me_report::plot::{bounds, running_mean, Scatter};
 use me_report::record::EpisodeRecord;
 use me_report::viz::episode_svg;
+use me_train::config::RunConfig;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -78,13 +78,13 @@ pub fn viz(a: VizArgs) -> Result<ExitCode> {
     crate::run::resolve_data_dir(&mut c, a.data_dir.clone());
     let (split, record, preds) =
         find_episode(&a.run.join("eval"), &a.episode, a.exploit.as_deref())?;
-    let dir = if c.data.world == "dir" {
+    let dir = if c.data.world == me_train::config::WorldKind::Dir {
         c.data.dir.as_deref()
     } else {
         None
     };
     let loaded = Loaded::open(dir, &c.data.synth, false)?;
-    let dataset = me_env::Dataset::parse(&c.data.dataset).ok_or_else(|| anyhow!("dataset"))?;
+    let dataset = c.data.dataset;
     let ep = loaded
         .episodes(dataset, &split)?
         .into_iter()
@@ -164,7 +164,11 @@ pub fn plot(a: PlotArgs) -> Result<ExitCode> {
             continue;
         }
         let ((x0, x1), (y0, y1)) = bounds(&pts);
-        let line = if noisy { running_mean(&pts, 20) } else { pts.clone() };
+        let line = if noisy {
+            running_mean(&pts, 20)
+        } else {
+            pts.clone()
+        };
         let svg = Scatter {
             title: &format!("{} — {label}", a.run.display()),
             x_label: "iteration",

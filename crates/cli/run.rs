@@ -2,10 +2,10 @@
 
 use anyhow::{anyhow, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use me_train::config::RunConfig;
+use me_train::config::{ModelSize, RunConfig, WorldKind};
+use me_train::log::IterationLog;
 use me_train::setup::Setup;
 use me_train::trainer::{train, TrainHooks};
-use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -64,7 +64,7 @@ pub struct ExportArgs {
 /// The data directory of a `data.world = "dir"` config: the flag, else METAEXPLORE_DATA, else
 /// the config's `data.dir`.
 pub fn resolve_data_dir(c: &mut RunConfig, flag: Option<PathBuf>) {
-    if c.data.world == "dir" {
+    if c.data.world == WorldKind::Dir {
         let env = std::env::var_os("METAEXPLORE_DATA").map(PathBuf::from);
         c.data.dir = flag.or(env).or(c.data.dir.take());
     }
@@ -76,16 +76,16 @@ pub fn load_config(a: &ConfigArgs) -> Result<RunConfig> {
     if let Some(s) = a.seed {
         c.seed = s;
     }
-    match c.data.world.as_str() {
-        "dir" => resolve_data_dir(&mut c, a.data_dir.clone()),
-        _ if a.data_dir.is_some() => {
+    match c.data.world {
+        WorldKind::Dir => resolve_data_dir(&mut c, a.data_dir.clone()),
+        WorldKind::Synth if a.data_dir.is_some() => {
             return Err(anyhow!(
                 "{}: data.world = \"synth\" (the built-in synthetic world); --data-dir applies to \
                  configs with data.world = \"dir\"",
                 a.config.display()
             ))
         }
-        _ => {}
+        WorldKind::Synth => {}
     }
     Ok(c)
 }
@@ -105,13 +105,13 @@ impl TrainHooks for Bars {
     fn phase(&self, msg: &str) {
         self.main.set_message(msg.to_string());
     }
-    fn iteration(&self, log: &Value) {
+    fn iteration(&self, log: &IterationLog) {
         self.main.inc(1);
         self.main.set_message(format!(
             "{} loss {:.3} train SR {:.0}",
-            log["phase"].as_str().unwrap_or(""),
-            log["total"].as_f64().unwrap_or(f64::NAN),
-            log["train_sr"].as_f64().unwrap_or(f64::NAN)
+            log.shard.phase.label(),
+            log.total,
+            log.shard.train_sr
         ));
     }
     fn eval_progress(&self, split: &str, done: usize, total: usize) {
@@ -155,8 +155,7 @@ pub fn train_cmd(a: TrainArgs) -> Result<ExitCode> {
         );
     }
     for v in &report.last_eval {
-        let s: me_env::score::Summary = serde_json::from_value(v["metrics"].clone())?;
-        crate::score::print_summary(v["split"].as_str().unwrap_or(""), &s, false)?;
+        crate::score::print_summary(&v.split, &v.metrics, false)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -171,7 +170,7 @@ pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {
         // Only a frozen encoder equals the published weights eval will load in its place.
         let cfg = run.path("config.toml");
         let frozen = RunConfig::load(&cfg)
-            .is_ok_and(|c| c.model.freeze_language && c.model.size == "minilm");
+            .is_ok_and(|c| c.model.freeze_language && c.model.size == ModelSize::Minilm);
         if !frozen {
             return Err(anyhow!(
                 "--without-language: {} does not keep a pretrained language encoder frozen (model.size = \"minilm\", model.freeze_language = true); its trained encoder would be lost",
@@ -179,8 +178,7 @@ pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {
             ));
         }
     }
-    #[allow(deprecated)]
-    let device = burn::prelude::Device::ndarray();
+    let device = me_model::DeviceKind::Ndarray.device(false);
     let mut agent = config.init(&device);
     me_model::io::load_checkpoint(&mut agent, &a.checkpoint)?;
     let tmp = a.out.with_extension("partial.safetensors");

@@ -52,8 +52,7 @@ mod tests {
 
     #[test]
     fn masks_repeat_per_seed_and_scale_the_kept_values() {
-        #[allow(deprecated)]
-        let dev = Device::ndarray().autodiff();
+        let dev = crate::DeviceKind::Ndarray.device(true);
         let d = DropoutConfig::new(0.25).init();
         let x = Tensor::<2>::ones([16, 32], &dev);
         let draw = |seed| {
@@ -86,8 +85,7 @@ mod tests {
             a
         );
         // Evaluation devices pass values through.
-        #[allow(deprecated)]
-        let inner = Device::ndarray();
+        let inner = crate::DeviceKind::Ndarray.device(false);
         let y = Tensor::<2>::ones([2, 2], &inner);
         assert_eq!(
             dropout(&d, y).into_data().try_to_vec::<f32>().unwrap(),

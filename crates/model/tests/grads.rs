@@ -26,8 +26,7 @@ impl ModuleVisitor for Check<'_> {
 
 #[test]
 fn every_parameter_gets_a_gradient() {
-    #[allow(deprecated)]
-    let dev = Device::ndarray().autodiff();
+    let dev = me_model::DeviceKind::Ndarray.device(true);
     let c = AgentConfig::small(50)
         .with_dropout(0.0)
         .with_bidirectional(true);

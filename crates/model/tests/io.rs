@@ -9,9 +9,8 @@ use me_model::ModelError;
 use std::path::Path;
 use std::process::Command;
 
-#[allow(deprecated)]
 fn device() -> Device {
-    Device::ndarray()
+    me_model::DeviceKind::Ndarray.device(false)
 }
 
 fn config() -> AgentConfig {

@@ -2,7 +2,6 @@
 //! (scripts/reference/minilm_numpy.py, fixture in tests/fixtures) to 1e-4. Needs the weights
 //! in $METAEXPLORE_DATA/minilm-l6 (not committed); skips without them.
 
-use burn::prelude::*;
 use me_model::lang::{BertConfig, BertEncoder};
 use me_model::tokenizer::InstructionTokenizer;
 use std::path::PathBuf;
@@ -31,8 +30,7 @@ fn minilm_sentence_embedding_matches_the_reference() {
         .collect();
     assert_eq!(ids, want_ids, "tokenization");
 
-    #[allow(deprecated)]
-    let dev = Device::ndarray();
+    let dev = me_model::DeviceKind::Ndarray.device(false);
     let cfg = BertConfig::from_hf_json(&dir.join("config.json"))
         .unwrap()
         .with_dropout(0.0);
@@ -68,8 +66,7 @@ fn loading_minilm_into_the_wrong_shape_lists_the_mismatches() {
         eprintln!("skipped: METAEXPLORE_DATA/minilm-l6 is not available");
         return;
     };
-    #[allow(deprecated)]
-    let dev = Device::ndarray();
+    let dev = me_model::DeviceKind::Ndarray.device(false);
     let mut enc = BertConfig::new().with_layers(7).with_hidden(384).init(&dev);
     let msg = enc
         .load_hf_safetensors(&dir.join("model.safetensors"))

@@ -9,9 +9,8 @@ use me_model::attention::{key_mask_bias, AttentionConfig};
 use me_model::fixtures::{step_input, word_batch, StepShape};
 use me_model::pano::PanoEncoderConfig;
 
-#[allow(deprecated)]
 fn device() -> Device {
-    Device::ndarray()
+    me_model::DeviceKind::Ndarray.device(false)
 }
 
 fn small() -> AgentConfig {

@@ -247,12 +247,12 @@ pub fn run(
     cfg: &AugmentConfig,
     phase: impl Fn(&str, usize),
     tick: impl Fn() + Sync,
-) -> (NavScoreReport, Vec<Point>) {
+) -> Result<(NavScoreReport, Vec<Point>), me_sos::InvalidConfig> {
     use crate::spectra::{node_spectra, object_vocab, SpectrumMaker};
     let mut scans: Vec<String> = episodes.iter().map(|e| e.scan.clone()).collect();
     scans.sort();
     scans.dedup();
-    let maker = SpectrumMaker::new(world, config, stats);
+    let maker = SpectrumMaker::new(world, config, stats)?;
     let n_vp = maker
         .viewpoints()
         .iter()
@@ -260,7 +260,7 @@ pub fn run(
         .count();
     phase("spectra", n_vp);
     let (spectra, _) = node_spectra(&maker, &scans, &tick);
-    let mut ex = me_sos::SosExtractor::new(config);
+    let mut ex = maker.extractor();
     let references: Vec<Option<Sos>> = (0..=40u8)
         .map(|k| me_sos::reference_sos(k, stats, config.reference, &mut ex))
         .collect();
@@ -273,5 +273,13 @@ pub fn run(
         .ok()
         .and_then(|v| v.as_str().map(String::from))
         .unwrap_or_default();
-    analyze(&boxes, &prepared, left_out, mean_tokens, cfg, &zero, tick)
+    Ok(analyze(
+        &boxes,
+        &prepared,
+        left_out,
+        mean_tokens,
+        cfg,
+        &zero,
+        tick,
+    ))
 }

@@ -16,7 +16,6 @@ pub struct Scatter<'a> {
     pub max_points: usize,
 }
 
-
 impl Scatter<'_> {
     pub fn svg(&self) -> String {
         let (w, m) = (640.0, 60.0);
@@ -164,7 +163,10 @@ mod tests {
     #[test]
     fn running_mean_and_bounds() {
         let p = [(0.0, 2.0), (1.0, 4.0), (2.0, 0.0)];
-        assert_eq!(running_mean(&p, 2), vec![(0.0, 2.0), (1.0, 3.0), (2.0, 2.0)]);
+        assert_eq!(
+            running_mean(&p, 2),
+            vec![(0.0, 2.0), (1.0, 3.0), (2.0, 2.0)]
+        );
         assert_eq!(bounds(&p), ((0.0, 2.0), (0.0, 4.0)));
     }
 }

@@ -6,7 +6,7 @@ use me_env::objects::ObjectAnnot;
 use me_env::World;
 use me_sos::pano::{view_box_to_pano, PanoRect};
 use me_sos::reference::StatsBuilder;
-use me_sos::{BoxSource, Skipped, Sos, SosConfig, SosExtractor, SosStats, ViewBox};
+use me_sos::{BoxSource, InvalidConfig, Skipped, Sos, SosConfig, SosExtractor, SosStats, ViewBox};
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::f64::consts::{FRAC_PI_2, TAU};
@@ -72,10 +72,18 @@ pub struct SpectrumMaker<'a> {
     stats: &'a SosStats,
     /// scan -> object id -> mpcat40 category, from the BBox entries (objpos has no names).
     categories: HashMap<&'a str, HashMap<&'a str, u8>>,
+    /// Cloned per thread (the FFT plans are shared).
+    extractor: SosExtractor,
 }
 
 impl<'a> SpectrumMaker<'a> {
-    pub fn new(world: &'a World, config: &SosConfig, stats: &'a SosStats) -> Self {
+    /// Fails on an SOS config that [`SosConfig::validate`] rejects.
+    pub fn new(
+        world: &'a World,
+        config: &SosConfig,
+        stats: &'a SosStats,
+    ) -> Result<Self, InvalidConfig> {
+        let extractor = SosExtractor::new(config)?;
         let mut categories: HashMap<&str, HashMap<&str, u8>> = HashMap::new();
         if config.boxes == BoxSource::Objpos {
             for scan in world.annotations.scans() {
@@ -87,12 +95,18 @@ impl<'a> SpectrumMaker<'a> {
                 }
             }
         }
-        SpectrumMaker {
+        Ok(SpectrumMaker {
             world,
             config: config.clone(),
             stats,
             categories,
-        }
+            extractor,
+        })
+    }
+
+    /// An extractor for this maker's config, for one thread.
+    pub fn extractor(&self) -> SosExtractor {
+        self.extractor.clone()
     }
 
     pub fn config(&self) -> &SosConfig {
@@ -192,7 +206,7 @@ impl<'a> SpectrumMaker<'a> {
         let out: Vec<(Sos, Skipped)> = keys
             .par_iter()
             .map_init(
-                || SosExtractor::new(&self.config),
+                || self.extractor(),
                 |ex, (s, v)| {
                     let r = self.spectrum(ex, s, v);
                     tick();

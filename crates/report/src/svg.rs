@@ -62,8 +62,16 @@ pub fn text_block(x: f64, y: f64, step: f64, lines: &[String], attrs: &str) -> S
 /// `target` intervals. Returns the ticks, first <= lo and last >= hi, and the number of decimals
 /// that prints them exactly.
 pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> (Vec<f64>, usize) {
-    let (lo, hi) = if lo.is_finite() && hi.is_finite() { (lo.min(hi), lo.max(hi)) } else { (0.0, 1.0) };
-    let span = if hi - lo > 1e-12 { hi - lo } else { lo.abs().max(1.0) };
+    let (lo, hi) = if lo.is_finite() && hi.is_finite() {
+        (lo.min(hi), lo.max(hi))
+    } else {
+        (0.0, 1.0)
+    };
+    let span = if hi - lo > 1e-12 {
+        hi - lo
+    } else {
+        lo.abs().max(1.0)
+    };
     let raw = span / target.max(1) as f64;
     let pow = 10f64.powf(raw.log10().floor());
     let step = [1.0, 2.0, 5.0, 10.0]
@@ -73,7 +81,9 @@ pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> (Vec<f64>, usize) {
         .unwrap_or(10.0 * pow);
     let first = (lo / step + 1e-9).floor();
     let last = (hi / step - 1e-9).ceil().max(first + 1.0);
-    let ticks = (first as i64..=last as i64).map(|k| k as f64 * step).collect();
+    let ticks = (first as i64..=last as i64)
+        .map(|k| k as f64 * step)
+        .collect();
     let decimals = (-step.log10().floor()).max(0.0) as usize;
     (ticks, decimals)
 }
@@ -100,7 +110,10 @@ mod tests {
 
     #[test]
     fn wrap_breaks_at_spaces_and_splits_only_long_words() {
-        assert_eq!(wrap("walk past the sofa and stop", 10), ["walk past", "the sofa", "and stop"]);
+        assert_eq!(
+            wrap("walk past the sofa and stop", 10),
+            ["walk past", "the sofa", "and stop"]
+        );
         assert_eq!(wrap("abcdefghijkl x", 5), ["abcde", "fghij", "kl x"]);
         assert!(wrap("", 5).is_empty());
         for l in wrap(&"word ".repeat(100), 37) {
@@ -110,7 +123,13 @@ mod tests {
 
     #[test]
     fn text_block_escapes_and_stacks_lines() {
-        let s = text_block(4.0, 20.0, 16.0, &["a<b".into(), "c".into()], "font-size=\"12\"");
+        let s = text_block(
+            4.0,
+            20.0,
+            16.0,
+            &["a<b".into(), "c".into()],
+            "font-size=\"12\"",
+        );
         assert_eq!(s.matches("<tspan").count(), 2);
         assert!(s.contains("a&lt;b") && s.contains("dy=\"16\""));
     }

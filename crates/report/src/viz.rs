@@ -7,7 +7,6 @@ use crate::svg::{chars_in, text_block, wrap};
 use me_env::NavGraph;
 use std::collections::HashMap;
 
-
 /// The SVG of `record` on graph `g`; `trajectory` and `gt_path` are viewpoint ids.
 pub fn episode_svg(
     g: &NavGraph,

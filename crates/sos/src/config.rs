@@ -124,3 +124,8 @@ impl SosConfig {
         Ok(())
     }
 }
+
+/// An SOS config that [`SosConfig::validate`] rejects, with the key and the reason.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct InvalidConfig(pub String);

@@ -19,7 +19,7 @@ pub mod spectrum;
 pub mod stats;
 pub mod tokens;
 
-pub use config::{BoxSource, SosConfig};
+pub use config::{BoxSource, InvalidConfig, SosConfig};
 pub use navigation::navigation_score;
 pub use reference::{reference_sos, ReferenceKind, SosStats};
 pub use spectrum::{scene_object_spectrum, Skipped, Sos, SosExtractor, ViewBox};

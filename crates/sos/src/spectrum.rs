@@ -2,7 +2,7 @@
 //! binary panorama mask, its 2D FFT, `ln(1 + |F|)`, the mean over vertical frequencies, the
 //! first `eta` horizontal frequencies, divided by `ln(1 + W * H)`.
 
-use crate::config::SosConfig;
+use crate::config::{InvalidConfig, SosConfig};
 use crate::pano::{rect_cells, view_box_to_pano, BoxProblem, PanoRect};
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
@@ -86,7 +86,9 @@ impl Skipped {
     }
 }
 
-/// Computes spectra with FFT plans and buffers made once. Not `Sync`: use one per thread.
+/// Computes spectra with FFT plans and buffers made once. Not `Sync`: use one per thread
+/// (clones share the plans).
+#[derive(Clone)]
 pub struct SosExtractor {
     config: SosConfig,
     width: usize,
@@ -98,11 +100,9 @@ pub struct SosExtractor {
 }
 
 impl SosExtractor {
-    /// Panics on an invalid config; call [`SosConfig::validate`] on user input first.
-    pub fn new(config: &SosConfig) -> Self {
-        if let Err(e) = config.validate() {
-            panic!("{e}");
-        }
+    /// Fails on a config that [`SosConfig::validate`] rejects.
+    pub fn new(config: &SosConfig) -> Result<Self, InvalidConfig> {
+        config.validate().map_err(InvalidConfig)?;
         let (width, height) = (config.width(), config.height());
         let mut planner = FftPlanner::new();
         let row_fft = planner.plan_fft_forward(width);
@@ -110,7 +110,7 @@ impl SosExtractor {
         let scratch_len = row_fft
             .get_inplace_scratch_len()
             .max(col_fft.get_inplace_scratch_len());
-        SosExtractor {
+        Ok(SosExtractor {
             config: config.clone(),
             width,
             height,
@@ -118,7 +118,7 @@ impl SosExtractor {
             col_fft,
             scratch: vec![Complex::default(); scratch_len],
             norm: (1.0 + (width * height) as f64).ln(),
-        }
+        })
     }
 
     pub fn config(&self) -> &SosConfig {
@@ -222,6 +222,9 @@ impl SosExtractor {
 
 /// `scene_object_spectrum(boxes, config)`: the SOS of one viewpoint (Sec. 3.3). For many
 /// viewpoints keep one [`SosExtractor`] per thread instead, so FFT plans are reused.
-pub fn scene_object_spectrum(boxes: &[ViewBox], config: &SosConfig) -> (Sos, Skipped) {
-    SosExtractor::new(config).spectrum(boxes)
+pub fn scene_object_spectrum(
+    boxes: &[ViewBox],
+    config: &SosConfig,
+) -> Result<(Sos, Skipped), InvalidConfig> {
+    Ok(SosExtractor::new(config)?.spectrum(boxes))
 }

@@ -59,7 +59,7 @@ fn medians_are_taken_in_full_resolution_pixels() {
 #[test]
 fn fft_reference_is_one_median_box_alone_in_its_row() {
     let config = SosConfig::default();
-    let mut ex = SosExtractor::new(&config);
+    let mut ex = SosExtractor::new(&config).unwrap();
     let st = stats();
     let r = reference_sos(4, &st, ReferenceKind::Fft, &mut ex).unwrap();
     assert_eq!(r.present(), vec![3]);
@@ -86,7 +86,7 @@ fn fft_reference_is_one_median_box_alone_in_its_row() {
 #[test]
 fn sinc_reference_is_the_closed_form() {
     let config = SosConfig::default();
-    let mut ex = SosExtractor::new(&config);
+    let mut ex = SosExtractor::new(&config).unwrap();
     let st = stats();
     let r = reference_sos(2, &st, ReferenceKind::Sinc, &mut ex).unwrap();
     let lambda = st.get(2).unwrap().median_width / 2048.0;
@@ -104,7 +104,7 @@ fn sinc_reference_is_the_closed_form() {
 /// three times; the cosine similarity of each scene to each category's reference, both forms.
 fn similarities() -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
     let config = SosConfig::default();
-    let mut ex = SosExtractor::new(&config);
+    let mut ex = SosExtractor::new(&config).unwrap();
     let st = stats();
     let refs = |kind, ex: &mut SosExtractor| -> Vec<_> {
         (1..=12u8)

@@ -65,7 +65,7 @@ fn one_row(ex: &mut SosExtractor, row: usize, rects: Vec<PanoRect>) -> Sos {
 
 #[test]
 fn empty_mask_is_all_zero() {
-    let (sos, skipped) = scene_object_spectrum(&[], &small());
+    let (sos, skipped) = scene_object_spectrum(&[], &small()).unwrap();
     assert_eq!((sos.rows, sos.eta), (3, 8));
     assert!(sos.data.iter().all(|&v| v == 0.0));
     assert_eq!(skipped.total(), 0);
@@ -75,7 +75,7 @@ fn empty_mask_is_all_zero() {
 #[test]
 fn full_mask_is_one_over_h_at_dc_and_zero_elsewhere() {
     // FFT of all ones: W*H at (0, 0), 0 elsewhere -> column 0 = ln(1+WH)/H / ln(1+WH) = 1/H.
-    let mut ex = SosExtractor::new(&small());
+    let mut ex = SosExtractor::new(&small()).unwrap();
     let sos = one_row(&mut ex, 1, vec![rect(0.0, 64.0, 0.0, 16.0)]);
     let r = sos.row(1);
     assert!((r[0] as f64 - 1.0 / 16.0).abs() < 1e-6, "{}", r[0]);
@@ -96,7 +96,7 @@ fn dirichlet(n: usize, k: usize, big_n: usize) -> f64 {
 #[test]
 fn single_box_matches_the_closed_form() {
     // 5 columns x 3 rows: |F(kv, ku)| = |D_3(kv)| |D_5(ku)|.
-    let mut ex = SosExtractor::new(&small());
+    let mut ex = SosExtractor::new(&small()).unwrap();
     let sos = one_row(&mut ex, 0, vec![rect(10.0, 15.0, 4.0, 7.0)]);
     let norm = (1.0 + 64.0 * 16.0f64).ln();
     let want: Vec<f64> = (0..8)
@@ -113,7 +113,7 @@ fn single_box_matches_the_closed_form() {
 
 #[test]
 fn a_box_wrapping_at_heading_zero_equals_the_same_box_elsewhere() {
-    let mut ex = SosExtractor::new(&small());
+    let mut ex = SosExtractor::new(&small()).unwrap();
     let wrapped = one_row(&mut ex, 2, vec![rect(-3.0, 4.0, 2.0, 9.0)]);
     let inside = one_row(&mut ex, 2, vec![rect(30.0, 37.0, 2.0, 9.0)]);
     close_row(
@@ -130,7 +130,7 @@ fn a_box_wrapping_at_heading_zero_equals_the_same_box_elsewhere() {
 #[test]
 fn two_boxes_of_one_category_are_their_union() {
     // Overlapping boxes: the mask is the union (a cell counts once), checked by direct DFT.
-    let mut ex = SosExtractor::new(&small());
+    let mut ex = SosExtractor::new(&small()).unwrap();
     let sos = one_row(
         &mut ex,
         0,
@@ -151,7 +151,7 @@ fn two_boxes_of_one_category_are_their_union() {
 
 #[test]
 fn every_entry_lies_in_zero_one_and_the_dc_grows_with_area() {
-    let mut ex = SosExtractor::new(&small());
+    let mut ex = SosExtractor::new(&small()).unwrap();
     let a = one_row(&mut ex, 0, vec![rect(0.0, 4.0, 0.0, 4.0)]);
     let b = one_row(&mut ex, 0, vec![rect(0.0, 16.0, 0.0, 8.0)]);
     assert!(a
@@ -189,10 +189,10 @@ fn view_boxes_go_through_the_camera_model_and_bad_ones_are_counted() {
             ..good
         },
     ];
-    let (alone, s0) = scene_object_spectrum(&[good], &config);
+    let (alone, s0) = scene_object_spectrum(&[good], &config).unwrap();
     let mut all = vec![good];
     all.extend(bad);
-    let (with_bad, s1) = scene_object_spectrum(&all, &config);
+    let (with_bad, s1) = scene_object_spectrum(&all, &config).unwrap();
     assert_eq!(s0.total(), 0);
     assert_eq!(
         (
@@ -218,10 +218,21 @@ fn rotating_the_panorama_changes_nothing() {
         view,
         bbox: [200.0, 100.0, 150.0, 200.0],
     };
-    let (a, _) = scene_object_spectrum(&[b(13)], &config);
-    let (c, _) = scene_object_spectrum(&[b(17)], &config);
+    let (a, _) = scene_object_spectrum(&[b(13)], &config).unwrap();
+    let (c, _) = scene_object_spectrum(&[b(17)], &config).unwrap();
     // Columns are fractional, so cell boundaries can differ by one: tolerance, not equality.
     for (x, y) in a.data.iter().zip(&c.data) {
         assert!((x - y).abs() < 0.02, "{x} vs {y}");
     }
+}
+
+#[test]
+fn an_invalid_config_is_an_error_not_a_panic() {
+    let bad = SosConfig {
+        downsample: 0,
+        ..small()
+    };
+    let e = SosExtractor::new(&bad).err().expect("rejected");
+    assert!(e.to_string().contains("downsample"), "{e}");
+    assert!(scene_object_spectrum(&[], &bad).is_err());
 }

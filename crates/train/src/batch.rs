@@ -96,8 +96,7 @@ mod tests {
         );
         let maps = [small.tokens(&g, 0, 0.0, 32), big.tokens(&g, 1, 0.0, 32)];
         assert_eq!((maps[0].nodes.len(), maps[1].nodes.len()), (3, 5));
-        #[allow(deprecated)]
-        let dev = Device::ndarray();
+        let dev = me_model::DeviceKind::Ndarray.device(false);
         let agent = c.init(&dev);
         let (ids, mask) = word_batch(30, 2, 6, &dev);
         let words = agent.encode_language(ids, mask.clone());

@@ -15,7 +15,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// `state.json`: where training stands.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct RunState {
     /// Iterations done.
     pub iter: usize,
@@ -25,6 +25,15 @@ pub struct RunState {
     /// Best selection-split SPL so far and the iteration that reached it.
     pub best_spl: Option<f64>,
     pub best_iter: Option<usize>,
+}
+
+impl RunState {
+    /// Points the state at the checkpoint after `iter` iterations.
+    pub fn checkpoint_at(&mut self, iter: usize) {
+        self.iter = iter;
+        self.checkpoint = format!("iter-{iter:06}.bpk");
+        self.optimizer = format!("iter-{iter:06}.optim.bpk");
+    }
 }
 
 pub struct RunDir {
@@ -113,22 +122,15 @@ impl RunDir {
     }
 }
 
-/// File names of the checkpoint after `iter` iterations.
-pub fn checkpoint_names(iter: usize) -> (String, String) {
-    (
-        format!("iter-{iter:06}.bpk"),
-        format!("iter-{iter:06}.optim.bpk"),
-    )
-}
-
 /// Appends JSON lines to `path`.
-pub fn append(path: &std::path::Path, lines: &[Value]) -> Result<()> {
+pub fn append<T: Serialize>(path: &std::path::Path, lines: &[T]) -> Result<()> {
     let mut f = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
         .open(path)
         .map_err(io_err(path))?;
     for l in lines {
+        let l = serde_json::to_string(l).expect("log lines serialise");
         writeln!(f, "{l}").map_err(io_err(path))?;
     }
     Ok(())

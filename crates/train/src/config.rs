@@ -5,6 +5,7 @@
 use crate::exploit::ExploitPolicy;
 use me_env::scene_objects::ObjposConfig;
 use me_env::synth::SynthConfig;
+use me_env::Dataset;
 use me_model::layer::Activation;
 
 /// `objects_named` without a pretrained encoder to embed the names with: rejected by
@@ -26,24 +27,68 @@ pub struct RunConfig {
     pub train: TrainConfig,
 }
 
+/// Where a run's world comes from (`data.world`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WorldKind {
+    /// The built-in synthetic world (section `synth`).
+    #[default]
+    Synth,
+    /// A data directory from `data.dir`, `--data-dir` or `METAEXPLORE_DATA`.
+    Dir,
+}
+
+/// Per-view features (`data.features`; docs/DESIGN.md 3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FeatureKind {
+    /// Category histograms of the REVERIE boxes.
+    #[default]
+    Objects,
+    /// `objects` plus each view's mean object-name embedding from the pretrained encoder.
+    ObjectsNamed,
+    /// As `objects`, over the dense objects of `objpos.json` in sight (section `objpos`).
+    Objpos,
+    /// As `objects_named`, over the dense objects.
+    ObjposNamed,
+    /// A feature file (`data.feature_file`), e.g. written by `meta-explore features`.
+    File,
+}
+
+impl FeatureKind {
+    /// Whether the features carry object-name embeddings (they need MiniLM).
+    pub fn named(self) -> bool {
+        matches!(self, FeatureKind::ObjectsNamed | FeatureKind::ObjposNamed)
+    }
+
+    /// Whether the objects are the dense `objpos.json` ones.
+    pub fn dense(self) -> bool {
+        matches!(self, FeatureKind::Objpos | FeatureKind::ObjposNamed)
+    }
+}
+
+/// The language encoder (`model.size`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelSize {
+    /// A small encoder trained from scratch with `model.tokenizer` (the synthetic demo).
+    #[default]
+    Small,
+    /// The pretrained MiniLM-L6 from `model.pretrained`.
+    Minilm,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DataConfig {
-    /// `synth`: the built-in synthetic world (section `synth`); `dir`: a data directory from
-    /// `dir`, `--data-dir` or `METAEXPLORE_DATA`.
-    pub world: String,
+    pub world: WorldKind,
     /// Data directory (world `dir`); `--data-dir` overrides it.
     pub dir: Option<PathBuf>,
-    /// r2r, reverie or soon.
-    pub dataset: String,
+    pub dataset: Dataset,
     pub train_split: String,
     pub val_splits: Vec<String>,
-    /// Per-view features: `objects` (from the REVERIE boxes), `objects_named` (the same plus
-    /// each view's mean object-name embedding from the pretrained encoder; the grounding head
-    /// then reads the names too) or `file` (`feature_file`).
-    /// `objpos` and `objpos_named`: as `objects` and `objects_named`, over the dense objects
-    /// of `objpos.json` in sight of each viewpoint (section `objpos`, `me_env::scene_objects`).
-    pub features: String,
+    /// Per-view features; with names (`*_named`) the grounding head reads the names too.
+    pub features: FeatureKind,
     pub feature_file: Option<PathBuf>,
     pub objpos: ObjposConfig,
     pub synth: SynthConfig,
@@ -53,9 +98,7 @@ pub struct DataConfig {
 #[serde(default, deny_unknown_fields)]
 pub struct ModelConfig {
     pub device: DeviceKind,
-    /// `minilm`: the pretrained MiniLM-L6 language encoder from `pretrained`; `small`: a small
-    /// encoder trained from scratch with `tokenizer` (the synthetic demo).
-    pub size: String,
+    pub size: ModelSize,
     /// Folder with `model.safetensors`, `config.json` and `tokenizer.json` (size `minilm`).
     pub pretrained: Option<PathBuf>,
     /// `tokenizer.json` (size `small`).
@@ -161,12 +204,12 @@ pub struct TrainConfig {
 impl Default for DataConfig {
     fn default() -> Self {
         DataConfig {
-            world: "synth".into(),
+            world: WorldKind::Synth,
             dir: None,
-            dataset: "r2r".into(),
+            dataset: Dataset::R2r,
             train_split: "train".into(),
             val_splits: vec!["val_seen".into(), "val_unseen".into()],
-            features: "objects".into(),
+            features: FeatureKind::Objects,
             feature_file: None,
             objpos: ObjposConfig::default(),
             synth: SynthConfig::default(),
@@ -178,7 +221,7 @@ impl Default for ModelConfig {
     fn default() -> Self {
         ModelConfig {
             device: DeviceKind::Ndarray,
-            size: "small".into(),
+            size: ModelSize::Small,
             pretrained: None,
             tokenizer: PathBuf::from("configs/synth_tokenizer.json"),
             hidden: 128,
@@ -271,34 +314,14 @@ impl RunConfig {
 
     /// Values no run can use, named by key.
     pub fn validate(&self) -> Result<(), String> {
-        if me_env::Dataset::parse(&self.data.dataset).is_none() {
-            return Err(format!(
-                "data.dataset = {:?}: use r2r, reverie or soon",
-                self.data.dataset
-            ));
+        if self.data.features == FeatureKind::File && self.data.feature_file.is_none() {
+            return Err("data.features = \"file\" needs data.feature_file".into());
         }
-        if !matches!(self.data.world.as_str(), "synth" | "dir") {
-            return Err(format!(
-                "data.world = {:?}: use synth or dir",
-                self.data.world
-            ));
-        }
-        match (self.data.features.as_str(), &self.data.feature_file) {
-            ("objects" | "objects_named" | "objpos" | "objpos_named", _) | ("file", Some(_)) => {}
-            ("file", None) => return Err("data.features = \"file\" needs data.feature_file".into()),
-            (f, _) => {
-                return Err(format!(
-                "data.features = {f:?}: use objects, objects_named, objpos, objpos_named or file"
-            ))
-            }
-        }
-        if self.data.features.ends_with("_named") && self.model.size != "minilm" {
+        if self.data.features.named() && self.model.size != ModelSize::Minilm {
             return Err(NAMED_NEEDS_MINILM.into());
         }
-        match (self.model.size.as_str(), &self.model.pretrained) {
-            ("small", _) | ("minilm", Some(_)) => {}
-            ("minilm", None) => return Err("model.size = \"minilm\" needs model.pretrained".into()),
-            (s, _) => return Err(format!("model.size = {s:?}: use small or minilm")),
+        if self.model.size == ModelSize::Minilm && self.model.pretrained.is_none() {
+            return Err("model.size = \"minilm\" needs model.pretrained".into());
         }
         let m = &self.model;
         if m.hidden == 0 || m.heads == 0 || !m.hidden.is_multiple_of(m.heads) {
@@ -392,6 +415,33 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("seeds"), "{e}");
+    }
+
+    #[test]
+    fn enum_keys_name_the_key_and_the_allowed_values() {
+        for (section, key, allowed) in [
+            ("data", "world", "dir"),
+            ("data", "dataset", "reverie"),
+            ("data", "features", "objpos_named"),
+            ("model", "size", "minilm"),
+        ] {
+            let e = parse(&format!("[{section}]\n{key} = \"bogus\"\n"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains(key) && e.contains("bogus") && e.contains(allowed),
+                "{key}: {e}"
+            );
+        }
+        let c =
+            parse("[data]\nworld = \"dir\"\ndataset = \"soon\"\nfeatures = \"objpos\"\n").unwrap();
+        assert_eq!(c.data.world, WorldKind::Dir);
+        assert_eq!(c.data.dataset, Dataset::Soon);
+        assert!(c.data.features.dense() && !c.data.features.named());
+        let e = parse("[data]\nfeatures = \"objects_named\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("needs model.size"), "{e}");
     }
 
     #[test]

@@ -9,7 +9,6 @@ use crate::expert::teacher_token;
 use crate::exploit::{local_goal, ExploitPolicy, GoalContext};
 use crate::grounding::{node_objects, object_tokens, NodeObjects};
 use crate::map::MapTokens;
-use me_report::record::{Mode, StepRecord};
 use crate::rollout::{DecisionStep, Drive, Looper};
 use crate::setup::EpisodeInfo;
 use crate::tensors::{host, indices};
@@ -17,6 +16,7 @@ use crate::walk::{Choice, Walk};
 use burn::tensor::activation::softmax;
 use me_env::batch::{BatchEnv, Observation};
 use me_env::names::NameEmbeddings;
+use me_report::record::{Mode, StepRecord};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 

@@ -4,7 +4,6 @@
 use crate::error::Result;
 use crate::exploit::ExploitPolicy;
 use crate::language::WordCache;
-use me_report::record::EpisodeRecord;
 use crate::rollout::{rollout, Drive, RolloutInputs, RolloutOptions};
 use crate::setup::{EpisodeInfo, Setup};
 use crate::trainer::derived_seed;
@@ -13,6 +12,7 @@ use me_env::batch::BatchEnv;
 use me_env::score::{score_split, EpisodeScore, Prediction, Summary};
 use me_env::Episode;
 use me_model::Agent;
+use me_report::record::EpisodeRecord;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;

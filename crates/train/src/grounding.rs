@@ -155,8 +155,7 @@ mod tests {
 
     #[test]
     fn tokens_pad_to_the_largest_node_and_mask_the_rest() {
-        #[allow(deprecated)]
-        let dev = Device::ndarray();
+        let dev = me_model::DeviceKind::Ndarray.device(false);
         let one = NodeObjects {
             ids: vec!["7".into()],
             categories: vec![3],

@@ -6,6 +6,7 @@
 
 use crate::error::{Result, TrainError};
 use crate::language::WordCache;
+use crate::log::{Phase, ShardLog};
 use crate::objective::{a2c_objective, dagger_objective, A2cSettings, Objective};
 use crate::replay::{replay, Grouping};
 use crate::rollout::{rollout, Drive, Rollout, RolloutInputs, RolloutOptions};
@@ -18,7 +19,6 @@ use me_env::Episode;
 use me_model::{Agent, StepOutput};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde_json::{json, Value};
 
 /// Success rate (%) of final goal distances under each episode's rule.
 fn success_rate(eps: &[Episode], final_d: &[f64]) -> f64 {
@@ -56,7 +56,7 @@ pub fn iteration(
     shard: &Shard,
     it: usize,
     device: &Device,
-) -> Result<(Objective, Value)> {
+) -> Result<(Objective, ShardLog)> {
     let c = &setup.config;
     let run = ShardRun {
         setup,
@@ -68,26 +68,26 @@ pub fn iteration(
         inner: device.clone().without_autodiff(),
     };
     let mut rng = ChaCha8Rng::seed_from_u64(worker_seed(c.seed, "rollout", it, shard.worker));
-    let mut log = json!({ "iter": it + 1 });
-    let (objective, rolled) = if it < c.train.iters {
-        log["phase"] = "dagger".into();
-        run.dagger(it, &mut rng)?
-    } else {
-        log["phase"] = "a2c".into();
-        run.a2c(it, &mut rng)?
+    let phase = Phase::at(it, &c.train);
+    let (objective, rolled) = match phase {
+        Phase::Dagger => run.dagger(it, &mut rng)?,
+        Phase::A2cCriticWarmup => run.a2c(0.0, &mut rng)?,
+        Phase::A2c => run.a2c(1.0, &mut rng)?,
     };
-    // The last rollout's success rate (the student's when there is one), and throughput.
-    if let Some(last) = rolled.last() {
-        log["train_sr"] = success_rate(shard.eps, &last.final_distance).into();
-    }
-    log["loss"] = json!(objective.parts);
-    log["episodes"] = rolled.iter().map(|r| r.records.len()).sum::<usize>().into();
-    log["moves"] = rolled
-        .iter()
-        .flat_map(|r| &r.records)
-        .map(|x| x.counted_moves)
-        .sum::<usize>()
-        .into();
+    let log = ShardLog {
+        phase,
+        // The last rollout's success rate (the student's when there is one), and throughput.
+        train_sr: rolled
+            .last()
+            .map_or(0.0, |r| success_rate(shard.eps, &r.final_distance)),
+        loss: objective.parts.clone(),
+        episodes: rolled.iter().map(|r| r.records.len()).sum(),
+        moves: rolled
+            .iter()
+            .flat_map(|r| &r.records)
+            .map(|x| x.counted_moves)
+            .sum(),
+    };
     Ok((objective, log))
 }
 
@@ -174,7 +174,11 @@ impl ShardRun<'_> {
         let teacher = dagger_objective(&rolled[0], &outs[0], &t.loss, &d0, b, self.device);
         let student = rolled.get(1).and_then(|s| {
             let w = t.student_loss.as_ref().unwrap_or(&t.loss);
-            dagger_objective(s, &outs[1], w, &d0, b, self.device)
+            let o = dagger_objective(s, &outs[1], w, &d0, b, self.device)?;
+            Some(Objective {
+                total: o.total.mul_scalar(t.student_weight as f32),
+                parts: o.parts,
+            })
         });
         let teacher = teacher.map(|o| Objective {
             total: o.total.mul_scalar(t.ml_weight as f32),
@@ -189,7 +193,7 @@ impl ShardRun<'_> {
                 let mut parts = s.parts;
                 parts.extend(a.parts);
                 Objective {
-                    total: a.total + s.total.mul_scalar(t.student_weight as f32),
+                    total: a.total + s.total,
                     parts,
                 }
             }
@@ -199,9 +203,9 @@ impl ShardRun<'_> {
         Ok((objective, rolled))
     }
 
-    /// A2C (`L_fine`) over one sampled rollout; the actor's terms wait for the critic's
-    /// warm-up.
-    fn a2c(&self, it: usize, rng: &mut ChaCha8Rng) -> Result<(Objective, Vec<Rollout>)> {
+    /// A2C (`L_fine`) over one sampled rollout, the actor's terms weighted `actor` (0 while
+    /// the critic warms up).
+    fn a2c(&self, actor: f64, rng: &mut ChaCha8Rng) -> Result<(Objective, Vec<Rollout>)> {
         let t = &self.setup.config.train;
         let s = self.rollout(Drive::Sample, rng)?;
         let rules: Vec<_> = self.shard.eps.iter().map(|e| e.rule).collect();
@@ -209,11 +213,7 @@ impl ShardRun<'_> {
             gamma: t.gamma,
             entropy: t.entropy,
             il: t.loss.il,
-            actor: if it - t.iters < t.a2c_critic_warmup {
-                0.0
-            } else {
-                1.0
-            },
+            actor,
             rules: &rules,
             weights: &t.loss,
         };

@@ -167,8 +167,7 @@ mod tests {
 
     #[test]
     fn cached_words_equal_the_batched_encoding_and_each_instruction_is_encoded_once() {
-        #[allow(deprecated)]
-        let dev = Device::ndarray();
+        let dev = me_model::DeviceKind::Ndarray.device(false);
         // A map narrower than the language: the projection runs on cached words too.
         let agent = AgentConfig::small(30)
             .with_dropout(0.0)
@@ -204,16 +203,14 @@ mod tests {
 
     #[test]
     fn a_frozen_encoder_is_cached_without_dropout_on_a_training_device() {
-        #[allow(deprecated)]
-        let dev = Device::ndarray().autodiff();
+        let dev = me_model::DeviceKind::Ndarray.device(true);
         // Dropout 0.5 everywhere: a training-mode encoding would differ from the clean one.
         let agent = AgentConfig::small(30).with_dropout(0.5).init(&dev);
         let t: &[u32] = &[1, 5, 7, 2];
         let cache = WordCache::frozen();
         let (w, _) = cache.encode(&agent, &[t], &dev);
         let valid = agent.valid();
-        #[allow(deprecated)]
-        let inner = Device::ndarray();
+        let inner = me_model::DeviceKind::Ndarray.device(false);
         let (ids, mask) = TokenBatch {
             ids: vec![t.to_vec()],
             len: 4,
@@ -225,8 +222,7 @@ mod tests {
 
     #[test]
     fn an_encoding_does_not_depend_on_the_instructions_prefilled_with_it() {
-        #[allow(deprecated)]
-        let dev = Device::ndarray();
+        let dev = me_model::DeviceKind::Ndarray.device(false);
         let agent = AgentConfig::small(30).with_dropout(0.0).init(&dev);
         let same_len: Vec<Vec<u32>> = (0..5u32).map(|k| vec![1, 3 + k, 7, 2 + k % 2]).collect();
         let refs: Vec<&[u32]> = same_len.iter().map(Vec::as_slice).collect();

@@ -31,6 +31,7 @@ pub mod grounding;
 pub mod iteration;
 pub mod language;
 pub mod loading;
+pub mod log;
 pub mod losses;
 pub mod map;
 pub mod object_names;

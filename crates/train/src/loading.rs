@@ -6,7 +6,9 @@ use crate::error::{Result, TrainError};
 use crate::setup::Setup;
 use burn::module::Module;
 use burn::prelude::*;
-use me_model::Agent;
+use me_model::{Agent, AgentConfig};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
 
 /// The agent of a run's config, with pretrained / initial weights loaded and the language
 /// encoder frozen when configured.
@@ -17,7 +19,7 @@ pub fn initial_agent(setup: &Setup, device: &Device) -> Result<Agent> {
         load_pretrained_language(&mut agent, dir)?;
     }
     if let Some(init) = &c.train.init {
-        load_any(&mut agent, init)?;
+        load_any(&mut agent, &setup.agent, init)?;
     }
     if c.model.freeze_language {
         agent.lang = agent.lang.no_grad();
@@ -43,7 +45,7 @@ pub fn materialize<M: Module>(module: &M) {
 
 /// The agent of `setup` with the weights of `path` (a run's `.bpk` or an export). An export
 /// without its language encoder gets the pretrained one the config names.
-pub fn load_agent(setup: &Setup, device: &Device, path: &std::path::Path) -> Result<Agent> {
+pub fn load_agent(setup: &Setup, device: &Device, path: &Path) -> Result<Agent> {
     let mut agent = setup.agent.init(device);
     let export = path.extension().is_some_and(|e| e == "safetensors");
     if export && path.exists() && !me_model::io::has_language(path)? {
@@ -55,23 +57,125 @@ pub fn load_agent(setup: &Setup, device: &Device, path: &std::path::Path) -> Res
         })?;
         load_pretrained_language(&mut agent, dir)?;
     }
-    load_any(&mut agent, path)?;
+    load_any(&mut agent, &setup.agent, path)?;
     Ok(agent)
 }
 
 /// The pretrained encoder of folder `dir` (`model.safetensors`) into `agent.lang`.
-fn load_pretrained_language(agent: &mut Agent, dir: &std::path::Path) -> Result<()> {
+fn load_pretrained_language(agent: &mut Agent, dir: &Path) -> Result<()> {
     Ok(agent
         .lang
         .load_hf_safetensors(&dir.join("model.safetensors"))?)
 }
 
-/// Loads weights from a run checkpoint (`.bpk`) or an exported `.safetensors`.
-pub fn load_any(agent: &mut Agent, path: &std::path::Path) -> Result<()> {
-    if path.extension().is_some_and(|e| e == "safetensors") {
-        me_model::io::load_weights(agent, path)?;
+/// Loads weights from a run checkpoint (`.bpk`) or an exported `.safetensors` into `agent`,
+/// built as `wanted`. A file of another architecture fails with one paragraph naming the
+/// fields that differ (from the export's metadata, or the run folder's `agent.json`).
+pub fn load_any(agent: &mut Agent, wanted: &AgentConfig, path: &Path) -> Result<()> {
+    let loaded = if path.extension().is_some_and(|e| e == "safetensors") {
+        me_model::io::load_weights(agent, path)
     } else {
-        me_model::io::load_checkpoint(agent, path)?;
+        me_model::io::load_checkpoint(agent, path)
+    };
+    loaded.map_err(|e| match saved_architecture(path) {
+        Some((saved, from)) if &saved != wanted => {
+            let run_config = path.with_file_name("config.toml");
+            let run_config = run_config.exists().then_some(run_config.as_path());
+            TrainError::Invalid(architecture_mismatch(&from, &saved, wanted, run_config))
+        }
+        _ => e.into(),
+    })
+}
+
+/// The architecture a weights file was saved with, and the file that says so.
+fn saved_architecture(path: &Path) -> Option<(AgentConfig, PathBuf)> {
+    if path.extension().is_some_and(|e| e == "safetensors") {
+        return me_model::io::read_config(path)
+            .ok()
+            .map(|c| (c, path.to_path_buf()));
     }
-    Ok(())
+    let json = path.with_file_name("agent.json");
+    let text = std::fs::read_to_string(&json).ok()?;
+    serde_json::from_str(&text).ok().map(|c| (c, json))
+}
+
+/// One paragraph on why weights saved as `saved` (per `file`) do not fit the config's
+/// `wanted` architecture: the fields that differ, and where the run's own config is.
+pub fn architecture_mismatch(
+    file: &Path,
+    saved: &AgentConfig,
+    wanted: &AgentConfig,
+    run_config: Option<&Path>,
+) -> String {
+    let (a, b) = (
+        serde_json::to_value(saved).unwrap_or_default(),
+        serde_json::to_value(wanted).unwrap_or_default(),
+    );
+    let mut diffs = Vec::new();
+    differing_fields("", &a, &b, &mut diffs);
+    let mut msg = format!(
+        "{}: the weights were saved with another architecture than this config's: {}.",
+        file.display(),
+        diffs.join("; ")
+    );
+    match run_config {
+        Some(c) => {
+            msg += &format!(
+                " The run's own config is {}: pass it with --config, or change the model section to match.",
+                c.display()
+            )
+        }
+        None => msg += " Change the config's model section to match.",
+    }
+    msg
+}
+
+/// `path: saved vs wanted` for every leaf where `a` and `b` differ.
+fn differing_fields(path: &str, a: &Value, b: &Value, out: &mut Vec<String>) {
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            for k in keys {
+                let p = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
+                let null = Value::Null;
+                differing_fields(
+                    &p,
+                    x.get(k).unwrap_or(&null),
+                    y.get(k).unwrap_or(&null),
+                    out,
+                );
+            }
+        }
+        _ if a != b => out.push(format!("{path} is {a} in the weights, {b} in the config")),
+        _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use me_model::lang::BertConfig;
+
+    #[test]
+    fn a_mismatch_names_only_the_fields_that_differ() {
+        let base = AgentConfig::new(BertConfig::new().with_hidden(64));
+        let other = base.clone().with_cross_layers(3).with_view_dim(7);
+        let msg = architecture_mismatch(
+            Path::new("run/agent.json"),
+            &base,
+            &other,
+            Some(Path::new("run/config.toml")),
+        );
+        assert!(msg.contains("cross_layers is"), "{msg}");
+        assert!(msg.contains("view_dim is"), "{msg}");
+        assert!(msg.contains("run/config.toml"), "{msg}");
+        assert_eq!(msg.matches(" in the weights").count(), 2, "{msg}");
+        assert!(msg.len() < 600 && !msg.contains('\n'), "{msg}");
+    }
 }

@@ -69,9 +69,8 @@ pub fn correlation_loss(attn: Tensor<4>, visited: &[Vec<usize>], words: &[usize]
 mod tests {
     use super::*;
 
-    #[allow(deprecated)]
     fn dev() -> Device {
-        Device::ndarray()
+        me_model::DeviceKind::Ndarray.device(false)
     }
 
     fn scalar(t: Tensor<1>) -> f64 {

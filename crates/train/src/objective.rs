@@ -13,34 +13,77 @@ use me_env::episode::SuccessRule;
 use me_model::StepOutput;
 use std::collections::BTreeMap;
 
-/// A scalar objective `[1]` and its terms (unweighted, for the log).
+/// The terms an objective sums (docs/DESIGN.md 5). Each objective weighs every one of them by
+/// an exhaustive match, so a new term cannot be silently weighted 1.0.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Term {
+    /// `L_mode` (Eq. 5).
+    Mode,
+    /// `L_progress` (Eq. 6).
+    Progress,
+    /// `L_corr` (Eq. 7).
+    Corr,
+    /// `L_IL` (Eq. 8).
+    Il,
+    /// `L_OG`, REVERIE's object grounding.
+    Og,
+    /// A2C's policy gradient, `-log pi * advantage` (Eq. 9).
+    Rl,
+    /// Minus the policy's entropy (the entropy bonus).
+    NegEntropy,
+    /// The critic's squared error `0.5 (R - V)^2`.
+    Critic,
+}
+
+impl Term {
+    /// The term's key in `metrics.jsonl`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Term::Mode => "mode",
+            Term::Progress => "progress",
+            Term::Corr => "corr",
+            Term::Il => "il",
+            Term::Og => "og",
+            Term::Rl => "rl",
+            Term::NegEntropy => "neg_entropy",
+            Term::Critic => "critic",
+        }
+    }
+}
+
+/// A scalar objective `[1]` and its terms (unweighted, for the log), keyed by
+/// [`Term::name`] (plus `return` for A2C).
 pub struct Objective {
     pub total: Tensor<1>,
     pub parts: BTreeMap<String, f64>,
 }
 
 struct Acc {
-    sums: BTreeMap<String, Tensor<1>>,
+    sums: BTreeMap<Term, Tensor<1>>,
 }
 
 impl Acc {
-    fn add(&mut self, name: &str, t: Tensor<1>) {
-        let e = self.sums.remove(name);
-        self.sums
-            .insert(name.into(), e.map_or(t.clone(), |s| s + t));
+    fn new() -> Self {
+        Acc {
+            sums: BTreeMap::new(),
+        }
     }
 
-    fn finish(self, weights: &[(&str, f64)]) -> Option<Objective> {
+    fn add(&mut self, term: Term, t: Tensor<1>) {
+        let e = self.sums.remove(&term);
+        self.sums.insert(term, e.map_or(t.clone(), |s| s + t));
+    }
+
+    fn finish(self, weight: impl Fn(Term) -> f64) -> Option<Objective> {
         let mut total: Option<Tensor<1>> = None;
         let mut parts = BTreeMap::new();
-        for (name, t) in self.sums {
-            let w = weights
-                .iter()
-                .find(|(n, _)| *n == name)
-                .map_or(1.0, |x| x.1);
-            parts.insert(name, t.clone().into_scalar::<f32>() as f64);
-            let term = t.mul_scalar(w as f32);
-            total = Some(total.map_or(term.clone(), |s| s + term));
+        for (term, t) in self.sums {
+            parts.insert(
+                term.name().to_string(),
+                t.clone().into_scalar::<f32>() as f64,
+            );
+            let t = t.mul_scalar(weight(term) as f32);
+            total = Some(total.map_or(t.clone(), |s| s + t));
         }
         total.map(|total| Objective { total, parts })
     }
@@ -59,7 +102,7 @@ fn shared_terms(
     let n = d.rows.len();
     let frac = n as f32 / batch as f32;
     let gt = floats(d.on_path.iter().map(|&x| x as u8 as f32).collect(), device);
-    acc.add("mode", mode_loss(o.p_explore(), gt).mul_scalar(frac));
+    acc.add(Term::Mode, mode_loss(o.p_explore(), gt).mul_scalar(frac));
     let target = d
         .rows
         .iter()
@@ -67,7 +110,7 @@ fn shared_terms(
         .map(|(&i, &dt)| progress_target(dt, d0[i]))
         .collect();
     acc.add(
-        "progress",
+        Term::Progress,
         progress_loss(o.progress.clone(), floats(target, device)).mul_scalar(frac),
     );
     if let Some(attn) = o.cross_attn.last() {
@@ -79,7 +122,7 @@ fn shared_terms(
         let l = attn.dims()[3];
         let words: Vec<usize> = d.words.iter().map(|&w| w.min(l)).collect();
         acc.add(
-            "corr",
+            Term::Corr,
             correlation_loss(attn.clone(), &visited, &words).mul_scalar(frac),
         );
     }
@@ -137,25 +180,25 @@ pub fn dagger_objective(
     batch: usize,
     device: &Device,
 ) -> Option<Objective> {
-    let mut acc = Acc {
-        sums: BTreeMap::new(),
-    };
+    let mut acc = Acc::new();
     for (d, o) in r.decisions.iter().zip(outs) {
         shared_terms(&mut acc, d, o, d0, batch, device);
         if let Some(t) = imitation_term(d, o, batch, device) {
-            acc.add("il", t);
+            acc.add(Term::Il, t);
         }
         if let Some(t) = grounding_term(d, o, batch, device) {
-            acc.add("og", t);
+            acc.add(Term::Og, t);
         }
     }
-    acc.finish(&[
-        ("mode", w.mode),
-        ("progress", w.progress),
-        ("corr", w.corr),
-        ("il", w.il),
-        ("og", w.og),
-    ])
+    acc.finish(|t| match t {
+        Term::Mode => w.mode,
+        Term::Progress => w.progress,
+        Term::Corr => w.corr,
+        Term::Il => w.il,
+        Term::Og => w.og,
+        // DAgger adds no reinforcement terms.
+        Term::Rl | Term::NegEntropy | Term::Critic => 0.0,
+    })
 }
 
 /// Settings of the A2C objective.
@@ -223,9 +266,7 @@ pub fn a2c_objective(
             ret[k][row] = returns[j] as f32;
         }
     }
-    let mut acc = Acc {
-        sums: BTreeMap::new(),
-    };
+    let mut acc = Acc::new();
     for (k, (d, o)) in r.decisions.iter().zip(outs).enumerate() {
         shared_terms(&mut acc, d, o, d0, batch, device);
         let frac = 1.0 / batch as f32;
@@ -243,29 +284,32 @@ pub fn a2c_objective(
             );
             let taken = lp.clone().gather(1, acts.reshape([n, 1])).reshape([n]);
             let a = floats(rows.iter().map(|&j| adv[k][j]).collect(), device);
-            acc.add("rl", (taken * a).sum().neg().mul_scalar(frac));
+            acc.add(Term::Rl, (taken * a).sum().neg().mul_scalar(frac));
             let p = lp.clone().exp();
             let entropy = (p * lp).sum().neg();
-            acc.add("neg_entropy", entropy.mul_scalar(-frac));
+            acc.add(Term::NegEntropy, entropy.mul_scalar(-frac));
         }
         let v = o.value.clone();
         let target = floats(ret[k].clone(), device);
         acc.add(
-            "critic",
+            Term::Critic,
             (v - target).powi_scalar(2).sum().mul_scalar(0.5 * frac),
         );
         if let Some(t) = imitation_term(d, o, batch, device) {
-            acc.add("il", t);
+            acc.add(Term::Il, t);
         }
     }
-    let mut o = acc.finish(&[
-        ("mode", s.weights.mode),
-        ("progress", s.weights.progress),
-        ("corr", s.weights.corr),
-        ("il", s.il),
-        ("rl", s.actor),
-        ("neg_entropy", s.entropy * s.actor),
-    ])?;
+    let mut o = acc.finish(|t| match t {
+        Term::Mode => s.weights.mode,
+        Term::Progress => s.weights.progress,
+        Term::Corr => s.weights.corr,
+        Term::Il => s.il,
+        Term::Og => s.weights.og,
+        Term::Rl => s.actor,
+        Term::NegEntropy => s.entropy * s.actor,
+        // L_fine adds the critic's error unweighted (its 0.5 is inside the term).
+        Term::Critic => 1.0,
+    })?;
     o.parts
         .insert("return".into(), total_return / batch.max(1) as f64);
     Some(o)

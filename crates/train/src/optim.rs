@@ -69,8 +69,7 @@ mod tests {
 
     #[test]
     fn clipping_is_global_not_per_tensor() {
-        #[allow(deprecated)]
-        let dev = Device::ndarray().autodiff();
+        let dev = me_model::DeviceKind::Ndarray.device(true);
         let lin = LinearConfig::new(3, 2).init(&dev);
         let x = Tensor::<2>::from_floats([[1.0, 2.0, 3.0]], &dev);
         let loss = lin.forward(x).sum().mul_scalar(10.0);

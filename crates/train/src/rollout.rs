@@ -12,9 +12,7 @@ use crate::exploit::ExploitPolicy;
 use crate::grounding::NodeObjects;
 use crate::language::WordCache;
 use crate::map::MapTokens;
-use me_report::record::EpisodeRecord;
 use crate::setup::EpisodeInfo;
-use me_report::spectra::NodeSpectra;
 use crate::tensors::host;
 use crate::views::{nav_types, panorama_batch};
 use crate::walk::Walk;
@@ -23,6 +21,8 @@ use me_env::batch::{Action, BatchEnv, Observation};
 use me_env::geometry::VIEWS;
 use me_env::names::NameEmbeddings;
 use me_model::{Agent, LanguageCache};
+use me_report::record::EpisodeRecord;
+use me_report::spectra::NodeSpectra;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 

@@ -2,10 +2,9 @@
 //! and its episodes, per-view features, the tokenizer, the agent's architecture, the Scene
 //! Object Spectrum of every viewpoint and the reference SOS of every category (Sec. 3.3).
 
-use crate::config::{RunConfig, NAMED_NEEDS_MINILM};
+use crate::config::{FeatureKind, ModelSize, RunConfig, WorldKind, NAMED_NEEDS_MINILM};
 use crate::error::{Result, TrainError};
 use crate::object_names::embed_object_names;
-use me_report::spectra::{build_stats, node_spectra, object_vocab, NodeSpectra, SpectrumMaker};
 use me_env::episode::Target;
 use me_env::features::{FeatureFile, FeatureSource};
 use me_env::names::NameEmbeddings;
@@ -16,6 +15,7 @@ use me_model::lang::BertConfig;
 use me_model::layer::Activation;
 use me_model::tokenizer::InstructionTokenizer;
 use me_model::AgentConfig;
+use me_report::spectra::{build_stats, node_spectra, object_vocab, NodeSpectra, SpectrumMaker};
 use me_sos::{ObjectVocab, Sos, TokenOrder};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -58,7 +58,7 @@ impl Setup {
     /// Whether the agent names a target object (REVERIE: RGS / RGSPL score an object id; SOON's
     /// boxes would need a heading and elevation instead, not predicted yet).
     pub fn grounds(&self) -> bool {
-        self.config.data.dataset == "reverie"
+        self.config.data.dataset == Dataset::Reverie
     }
 }
 
@@ -87,18 +87,16 @@ fn non_default(a: Activation) -> Option<Activation> {
 impl Setup {
     /// Loads the world, features, tokenizer and spectra. `phase` announces slow steps.
     pub fn open(config: RunConfig, phase: &dyn Fn(&str)) -> Result<Self> {
-        let dataset = Dataset::parse(&config.data.dataset).ok_or_else(|| {
-            TrainError::Invalid(format!("unknown dataset {}", config.data.dataset))
-        })?;
-        let dir = match config.data.world.as_str() {
-            "dir" => Some(config.data.dir.as_deref().ok_or_else(|| {
+        let dataset = config.data.dataset;
+        let dir = match config.data.world {
+            WorldKind::Dir => Some(config.data.dir.as_deref().ok_or_else(|| {
                 TrainError::Invalid(
                     "data.world = \"dir\" needs a data directory: pass --data-dir DIR or set \
                      METAEXPLORE_DATA (scripts/fetch_data.sh fetches one)"
                         .into(),
                 )
             })?),
-            _ => None,
+            WorldKind::Synth => None,
         };
         if let Some(d) = dir {
             if !d.is_dir() {
@@ -111,7 +109,7 @@ impl Setup {
         phase("loading the world");
         let loaded = Loaded::open(dir, &config.data.synth, true)?;
         let m = &config.model;
-        let pretrained = (m.size == "minilm").then(|| {
+        let pretrained = (m.size == ModelSize::Minilm).then(|| {
             resolve(
                 dir,
                 m.pretrained.as_deref().unwrap_or(Path::new("minilm-l6")),
@@ -137,20 +135,20 @@ impl Setup {
                 (tok, lang)
             }
         };
-        let feature_kind = config.data.features.as_str();
+        let feature_kind = config.data.features;
         // `objpos*`: the BBox objects plus every named objpos object in sight (docs/DESIGN.md 3).
-        let annotations = if feature_kind.starts_with("objpos") {
+        let annotations = if feature_kind.dense() {
             phase("placing objpos objects");
             Arc::new(dense_annotations(&loaded.world, &config.data.objpos))
         } else {
             loaded.world.annotations.clone()
         };
         let (features, names) = match (feature_kind, &config.data.feature_file) {
-            ("file", Some(f)) => {
+            (FeatureKind::File, Some(f)) => {
                 let f = resolve(dir, f);
                 (FeatureSource::File(Arc::new(FeatureFile::open(&f)?)), None)
             }
-            ("objects_named" | "objpos_named", _) => {
+            (FeatureKind::ObjectsNamed | FeatureKind::ObjposNamed, _) => {
                 let p = pretrained
                     .as_ref()
                     .ok_or_else(|| TrainError::Invalid(NAMED_NEEDS_MINILM.into()))?;
@@ -166,7 +164,14 @@ impl Setup {
                 let e = Arc::new(e);
                 (FeatureSource::NamedObjects(annotations, e.clone()), Some(e))
             }
-            _ => (FeatureSource::Objects(annotations), None),
+            (FeatureKind::File, None) => {
+                return Err(TrainError::Invalid(
+                    "data.features = \"file\" needs data.feature_file".into(),
+                ))
+            }
+            (FeatureKind::Objects | FeatureKind::Objpos, _) => {
+                (FeatureSource::Objects(annotations), None)
+            }
         };
         let agent = AgentConfig::new(lang)
             .with_view_dim(features.dim())
@@ -182,10 +187,11 @@ impl Setup {
         phase("scene object spectra");
         let world = &loaded.world;
         let stats = build_stats(world, &loaded.train_scans()?, &config.sos);
-        let maker = SpectrumMaker::new(world, &config.sos, &stats);
+        let maker = SpectrumMaker::new(world, &config.sos, &stats)
+            .map_err(|e| TrainError::Invalid(e.to_string()))?;
         let scans: Vec<String> = world.graphs.keys().cloned().collect();
         let (spectra, _) = node_spectra(&maker, &scans, || {});
-        let mut ex = me_sos::SosExtractor::new(&config.sos);
+        let mut ex = maker.extractor();
         let references = (0..=40u8)
             .map(|k| me_sos::reference_sos(k, &stats, config.sos.reference, &mut ex))
             .collect();

@@ -12,23 +12,24 @@
 //! masks, from seeds derived from (`seed`, `i`, worker) only, so a resumed run repeats an
 //! uninterrupted one with the same `train.workers`.
 
-use crate::checkpoint::{append, checkpoint_names, truncate_log, RunDir, RunState};
+use crate::checkpoint::{append, truncate_log, RunDir, RunState};
 use crate::error::{Result, TrainError};
 use crate::evaluate::{eval_subset, evaluate};
 use crate::language::WordCache;
-pub use crate::loading::{initial_agent, load_agent, load_any};
+pub use crate::loading::{architecture_mismatch, initial_agent, load_agent, load_any};
+use crate::log::{IterationLog, ValidationLog};
 use crate::optim::{clip_global_norm, learning_rate};
 use crate::setup::{EpisodeInfo, Setup};
 use crate::workers::batch_gradients;
 use burn::module::Module;
 use burn::optim::{AdamWConfig, ModuleOptimizer};
+use burn::prelude::Device;
 use me_env::baselines::id_hash;
 use me_env::Episode;
 use me_model::Agent;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde_json::{json, Value};
 use std::time::Instant;
 
 /// The seed of one purpose at one iteration.
@@ -39,7 +40,7 @@ pub fn derived_seed(seed: u64, what: &str, i: usize) -> u64 {
 /// What the caller sees of training (progress bars), and what it may lend the run.
 pub trait TrainHooks: Sync {
     fn phase(&self, _msg: &str) {}
-    fn iteration(&self, _log: &Value) {}
+    fn iteration(&self, _log: &IterationLog) {}
     fn eval_progress(&self, _split: &str, _done: usize, _total: usize) {}
     /// A frozen encoder's instruction cache to use instead of a fresh one: `bench train`
     /// times iterations whose words an earlier run encoded, as a run's later epochs are.
@@ -84,7 +85,7 @@ fn validate(
     splits: &[(String, Vec<Episode>, Vec<EpisodeInfo>)],
     it: usize,
     hooks: &dyn TrainHooks,
-) -> Result<Vec<Value>> {
+) -> Result<Vec<ValidationLog>> {
     let c = &setup.config;
     let device = c.model.device.device(false);
     let valid = agent.valid();
@@ -115,8 +116,12 @@ fn validate(
             c.seed,
             &tick,
         )?;
-        if let Some((summary, _)) = r.scored {
-            out.push(json!({ "iter": it, "split": split, "metrics": summary }));
+        if let Some((metrics, _)) = r.scored {
+            out.push(ValidationLog {
+                iter: it,
+                split: split.clone(),
+                metrics,
+            });
         }
     }
     Ok(out)
@@ -127,8 +132,125 @@ pub struct TrainReport {
     pub iters: usize,
     pub best_spl: Option<f64>,
     pub best_iter: Option<usize>,
-    pub last_eval: Vec<Value>,
+    pub last_eval: Vec<ValidationLog>,
     pub seconds: f64,
+}
+
+/// A run's training episodes and its validation splits (a subset of `train.eval_episodes`).
+struct RunData {
+    train: Vec<Episode>,
+    infos: Vec<EpisodeInfo>,
+    splits: Vec<(String, Vec<Episode>, Vec<EpisodeInfo>)>,
+}
+
+impl RunData {
+    fn prepare(setup: &Setup) -> Result<Self> {
+        let c = &setup.config;
+        let train = setup.episodes(&c.data.train_split)?;
+        if train.is_empty() {
+            return Err(TrainError::Invalid(format!(
+                "split {} has no episodes",
+                c.data.train_split
+            )));
+        }
+        let infos = setup.prepare(&train)?;
+        let mut splits = Vec::new();
+        for s in &c.data.val_splits {
+            let eps = eval_subset(setup.episodes(s)?, c.train.eval_episodes);
+            let infos = setup.prepare(&eps)?;
+            splits.push((s.clone(), eps, infos));
+        }
+        Ok(RunData {
+            train,
+            infos,
+            splits,
+        })
+    }
+}
+
+/// The run folder's state at the start: a fresh folder gets the config (without the
+/// machine's data directory) and the architecture; `resume` loads the last checkpoint and
+/// the optimiser state into `agent` and cuts the log back to it.
+fn open_run(
+    run: &RunDir,
+    setup: &Setup,
+    agent: &mut Agent,
+    resume: bool,
+) -> Result<(ModuleOptimizer, RunState)> {
+    let c = &setup.config;
+    let optim: ModuleOptimizer = AdamWConfig::new()
+        .with_weight_decay(c.train.weight_decay as f32)
+        .init();
+    let log_path = run.path("metrics.jsonl");
+    if resume {
+        let saved = run.agent_config()?;
+        if saved != setup.agent {
+            return Err(TrainError::Invalid(architecture_mismatch(
+                &run.path("agent.json"),
+                &saved,
+                &setup.agent,
+                None,
+            )));
+        }
+        let (state, optim) = run.resume(agent, optim)?;
+        if c.model.freeze_language {
+            // Loaded tensors may come back trainable.
+            agent.lang = agent.lang.clone().no_grad();
+        }
+        truncate_log(&log_path, state.iter)?;
+        return Ok((optim, state));
+    }
+    if run.state()?.is_some() {
+        return Err(TrainError::Invalid(format!(
+            "{} already holds a run; pass --resume to continue it or choose another --out",
+            run.root.display()
+        )));
+    }
+    let _ = std::fs::remove_file(&log_path);
+    let mut saved = c.clone();
+    // A run folder moves between machines: `--data-dir` or METAEXPLORE_DATA name the data.
+    saved.data.dir = None;
+    let config_text = toml::to_string(&saved).map_err(|e| TrainError::Invalid(e.to_string()))?;
+    run.write("config.toml", config_text.as_bytes())?;
+    let agent_json = serde_json::to_string_pretty(&setup.agent).expect("config serialises");
+    run.write("agent.json", agent_json.as_bytes())?;
+    Ok((optim, RunState::default()))
+}
+
+/// One optimiser step on iteration `it`'s batch: the workers' rollouts and gradients,
+/// global-norm clipping, AdamW at the scheduled rate. Returns the updated agent and the log.
+fn update(
+    setup: &Setup,
+    agent: Agent,
+    optim: &mut ModuleOptimizer,
+    language: &WordCache,
+    batch: (&[Episode], &[EpisodeInfo]),
+    it: usize,
+    device: &Device,
+) -> Result<(Agent, IterationLog)> {
+    let t = &setup.config.train;
+    let t0 = Instant::now();
+    device.seed(derived_seed(setup.config.seed, "burn", it));
+    let (loss, mut grads, shard) =
+        batch_gradients(setup, &agent, language, batch.0, batch.1, it, device)?;
+    if !loss.is_finite() {
+        return Err(TrainError::Invalid(format!(
+            "iteration {}: the loss is {loss}; lower train.lr",
+            it + 1
+        )));
+    }
+    let grad_norm = clip_global_norm(&agent, &mut grads, t.grad_clip);
+    let lr = learning_rate(it, t.warmup_iters, t.iters + t.a2c_iters, t.lr);
+    let agent = optim.step(lr, agent, grads);
+    let log = IterationLog {
+        iter: it + 1,
+        shard,
+        total: loss as f64,
+        lr,
+        grad_norm,
+        seconds: t0.elapsed().as_secs_f64(),
+    };
+    Ok((agent, log))
 }
 
 /// Trains per the setup's config into its run folder; `resume` continues from the folder's
@@ -145,72 +267,13 @@ pub fn train(
     let start = Instant::now();
     // Episodes first: a config whose data is missing leaves no run folder behind.
     hooks.phase("preparing episodes");
-    let train_eps = setup.episodes(&c.data.train_split)?;
-    let train_infos = setup.prepare(&train_eps)?;
-    if train_eps.is_empty() {
-        return Err(TrainError::Invalid(format!(
-            "split {} has no episodes",
-            c.data.train_split
-        )));
-    }
-    let mut splits = Vec::new();
-    for s in &c.data.val_splits {
-        let eps = eval_subset(setup.episodes(s)?, t.eval_episodes);
-        let infos = setup.prepare(&eps)?;
-        splits.push((s.clone(), eps, infos));
-    }
+    let data = RunData::prepare(setup)?;
     let device = c.model.device.device(true);
     device.seed(c.seed);
     let mut agent = initial_agent(setup, &device)?;
     let run = RunDir::new(&t.out)?;
-    let mut optim: ModuleOptimizer = AdamWConfig::new()
-        .with_weight_decay(t.weight_decay as f32)
-        .init();
+    let (mut optim, mut state) = open_run(&run, setup, &mut agent, resume)?;
     let log_path = run.path("metrics.jsonl");
-    let config_text = toml::to_string(c).map_err(|e| TrainError::Invalid(e.to_string()))?;
-    let mut state = RunState {
-        iter: 0,
-        checkpoint: String::new(),
-        optimizer: String::new(),
-        best_spl: None,
-        best_iter: None,
-    };
-    if resume {
-        let saved = run.agent_config()?;
-        if saved != setup.agent {
-            return Err(TrainError::Invalid(format!(
-                "{}: the run was trained with another model architecture than this config's",
-                run.path("agent.json").display()
-            )));
-        }
-        let (s, o) = run.resume(&mut agent, optim)?;
-        if c.model.freeze_language {
-            // Loaded tensors may come back trainable.
-            agent.lang = agent.lang.no_grad();
-        }
-        optim = o;
-        state = s;
-        truncate_log(&log_path, state.iter)?;
-    } else {
-        if run.state()?.is_some() {
-            return Err(TrainError::Invalid(format!(
-                "{} already holds a run; pass --resume to continue it or choose another --out",
-                run.root.display()
-            )));
-        }
-        let _ = std::fs::remove_file(&log_path);
-        run.write("config.toml", config_text.as_bytes())?;
-        let agent_json = serde_json::to_string_pretty(&setup.agent).expect("config serialises");
-        run.write("agent.json", agent_json.as_bytes())?;
-    }
-    let total = t.iters + t.a2c_iters;
-    let mut batches = Batches {
-        n: train_eps.len(),
-        seed: c.seed,
-        epoch: usize::MAX,
-        perm: Vec::new(),
-    };
-    let mut last_eval = Vec::new();
     let own = if c.model.freeze_language {
         WordCache::frozen()
     } else {
@@ -220,61 +283,52 @@ pub fn train(
         Some(lent) if c.model.freeze_language => lent,
         _ => &own,
     };
+    let mut batches = Batches {
+        n: data.train.len(),
+        seed: c.seed,
+        epoch: usize::MAX,
+        perm: Vec::new(),
+    };
+    let total = t.iters + t.a2c_iters;
+    let mut last_eval = Vec::new();
     for it in state.iter..total {
-        let t0 = Instant::now();
-        device.seed(derived_seed(c.seed, "burn", it));
         let idx = batches.get(it, t.batch_size);
-        let eps: Vec<Episode> = idx.iter().map(|&i| train_eps[i].clone()).collect();
-        let infos: Vec<EpisodeInfo> = idx.iter().map(|&i| train_infos[i].clone()).collect();
-        let (loss, mut grads, mut log) =
-            batch_gradients(setup, &agent, language, &eps, &infos, it, &device)?;
-        if !loss.is_finite() {
-            return Err(TrainError::Invalid(format!(
-                "iteration {}: the loss is {loss}; lower train.lr",
-                it + 1
-            )));
-        }
-        let norm = clip_global_norm(&agent, &mut grads, t.grad_clip);
-        let lr = learning_rate(it, t.warmup_iters, total, t.lr);
-        agent = optim.step(lr, agent, grads);
-        log["lr"] = lr.into();
-        log["grad_norm"] = norm.into();
-        log["total"] = (loss as f64).into();
-        log["seconds"] = t0.elapsed().as_secs_f64().into();
+        let eps: Vec<Episode> = idx.iter().map(|&i| data.train[i].clone()).collect();
+        let infos: Vec<EpisodeInfo> = idx.iter().map(|&i| data.infos[i].clone()).collect();
+        let log;
+        (agent, log) = update(
+            setup,
+            agent,
+            &mut optim,
+            language,
+            (&eps, &infos),
+            it,
+            &device,
+        )?;
         hooks.iteration(&log);
         append(&log_path, &[log])?;
         let done = it + 1;
-        if stop_after == Some(done) && done % t.checkpoint_every != 0 && done != total {
-            let (ck, op) = checkpoint_names(done);
-            state.iter = done;
-            state.checkpoint = ck;
-            state.optimizer = op;
-            run.save(&agent, &optim, &state)?;
-            break;
-        }
-        if done % t.checkpoint_every == 0 || done == total {
+        let at_checkpoint = done % t.checkpoint_every == 0 || done == total;
+        if at_checkpoint {
             hooks.phase("evaluating");
-            last_eval = validate(setup, &agent, language, &splits, done, hooks)?;
-            if let Some(spl) = last_eval
+            last_eval = validate(setup, &agent, language, &data.splits, done, hooks)?;
+            let spl = last_eval
                 .iter()
-                .find(|v| v["split"] == t.select_split.as_str())
-                .and_then(|v| v["metrics"]["spl"].as_f64())
-            {
-                if state.best_spl.is_none_or(|b| spl > b) {
-                    state.best_spl = Some(spl);
-                    state.best_iter = Some(done);
-                    run.save_best(&agent)?;
-                }
+                .find(|v| v.split == t.select_split)
+                .map(|v| v.metrics.spl);
+            if let Some(spl) = spl.filter(|&s| state.best_spl.is_none_or(|b| s > b)) {
+                state.best_spl = Some(spl);
+                state.best_iter = Some(done);
+                run.save_best(&agent)?;
             }
             append(&log_path, &last_eval)?;
-            let (ck, op) = checkpoint_names(done);
-            state.iter = done;
-            state.checkpoint = ck;
-            state.optimizer = op;
+        }
+        if at_checkpoint || stop_after == Some(done) {
+            state.checkpoint_at(done);
             run.save(&agent, &optim, &state)?;
-            if stop_after == Some(done) {
-                break;
-            }
+        }
+        if stop_after == Some(done) {
+            break;
         }
     }
     Ok(TrainReport {

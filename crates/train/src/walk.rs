@@ -3,9 +3,9 @@
 
 use crate::error::{Result, TrainError};
 use crate::map::TopoMap;
-use me_report::record::{EpisodeRecord, Mode, StepRecord};
 use me_env::batch::Action;
 use me_env::Episode;
+use me_report::record::{EpisodeRecord, Mode, StepRecord};
 use std::collections::{HashSet, VecDeque};
 
 /// What one decision of an episode chose.

@@ -8,6 +8,7 @@
 use crate::error::Result;
 use crate::iteration::{iteration, worker_seed, Shard};
 use crate::language::WordCache;
+use crate::log::ShardLog;
 use crate::setup::{EpisodeInfo, Setup};
 use burn::module::Module;
 use burn::optim::{GradientsAccumulator, GradientsParams};
@@ -15,7 +16,6 @@ use burn::prelude::*;
 use me_env::Episode;
 use me_model::dropout::seed_dropout;
 use me_model::Agent;
-use serde_json::Value;
 
 /// A shard's rollouts, objective and gradients on its own thread's fork of the agent: the
 /// loss, the gradients by parameter and the log of the shard.
@@ -26,7 +26,7 @@ fn shard_gradients(
     shard: &Shard,
     it: usize,
     device: &Device,
-) -> Result<(f32, GradientsParams, Value)> {
+) -> Result<(f32, GradientsParams, ShardLog)> {
     seed_dropout(worker_seed(setup.config.seed, "dropout", it, shard.worker));
     let (objective, log) = iteration(setup, agent, language, shard, it, device)?;
     let loss = objective.total.clone().into_scalar::<f32>();
@@ -45,7 +45,7 @@ pub fn batch_gradients(
     infos: &[EpisodeInfo],
     it: usize,
     device: &Device,
-) -> Result<(f32, GradientsParams, Value)> {
+) -> Result<(f32, GradientsParams, ShardLog)> {
     let workers = setup.config.train.workers.clamp(1, eps.len().max(1));
     let per = eps.len().div_ceil(workers);
     let shards: Vec<Shard> = (0..workers)
@@ -63,7 +63,7 @@ pub fn batch_gradients(
     if shards.len() == 1 {
         return shard_gradients(setup, agent, language, &shards[0], it, device);
     }
-    let results: Vec<Result<(f32, GradientsParams, Value)>> = std::thread::scope(|scope| {
+    let results: Vec<Result<(f32, GradientsParams, ShardLog)>> = std::thread::scope(|scope| {
         let handles: Vec<_> = shards
             .iter()
             .map(|shard| {
@@ -84,30 +84,5 @@ pub fn batch_gradients(
         acc.accumulate(agent, g);
         logs.push((shard.eps.len(), log));
     }
-    Ok((loss, acc.grads(), merge_logs(&logs)))
-}
-
-/// The batch's log from its shards' (episodes, log): loss terms, moves and episodes add up,
-/// the success rate is weighted by episodes.
-fn merge_logs(logs: &[(usize, Value)]) -> Value {
-    let mut out = logs[0].1.clone();
-    let total: usize = logs.iter().map(|l| l.0).sum();
-    let sum =
-        |f: &dyn Fn(&Value) -> Option<f64>| -> f64 { logs.iter().filter_map(|(_, v)| f(v)).sum() };
-    out["episodes"] = (sum(&|v| v["episodes"].as_f64()) as usize).into();
-    out["moves"] = (sum(&|v| v["moves"].as_f64()) as usize).into();
-    out["train_sr"] = (logs
-        .iter()
-        .map(|(n, v)| *n as f64 * v["train_sr"].as_f64().unwrap_or(0.0))
-        .sum::<f64>()
-        / total.max(1) as f64)
-        .into();
-    let keys: Vec<String> = out["loss"]
-        .as_object()
-        .map(|m| m.keys().cloned().collect())
-        .unwrap_or_default();
-    for k in keys {
-        out["loss"][&k] = sum(&|v| v["loss"][&k].as_f64()).into();
-    }
-    out
+    Ok((loss, acc.grads(), ShardLog::merge(logs)))
 }

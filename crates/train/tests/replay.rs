@@ -5,7 +5,6 @@
 
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
-use burn::prelude::*;
 use burn::tensor::Tensor;
 use me_env::batch::BatchEnv;
 use me_model::Agent;
@@ -101,8 +100,7 @@ fn objective(
 #[test]
 fn batched_objective_and_gradients_equal_step_by_step() {
     let setup = setup();
-    #[allow(deprecated)]
-    let device = Device::ndarray().autodiff();
+    let device = me_model::DeviceKind::Ndarray.device(true);
     let agent = initial_agent(&setup, &device).unwrap();
     let eps: Vec<_> = setup
         .episodes("train")
