@@ -1,0 +1,79 @@
+//! The `data` section: which world, data set, splits and per-view features a run reads.
+
+use me_env::scene_objects::ObjposConfig;
+use me_env::synth::SynthConfig;
+use me_env::Dataset;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// Where a run's world comes from (`data.world`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WorldKind {
+    /// The built-in synthetic world (section `synth`).
+    #[default]
+    Synth,
+    /// A data directory from `data.dir`, `--data-dir` or `METAEXPLORE_DATA`.
+    Dir,
+}
+
+/// Per-view features (`data.features`; docs/DESIGN.md 3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FeatureKind {
+    /// Category histograms of the REVERIE boxes.
+    #[default]
+    Objects,
+    /// `objects` plus each view's mean object-name embedding from the pretrained encoder.
+    ObjectsNamed,
+    /// As `objects`, over the dense objects of `objpos.json` in sight (section `objpos`).
+    Objpos,
+    /// As `objects_named`, over the dense objects.
+    ObjposNamed,
+    /// A feature file (`data.feature_file`), e.g. written by `meta-explore features`.
+    File,
+}
+
+impl FeatureKind {
+    /// Whether the features carry object-name embeddings (they need MiniLM).
+    pub fn named(self) -> bool {
+        matches!(self, FeatureKind::ObjectsNamed | FeatureKind::ObjposNamed)
+    }
+
+    /// Whether the objects are the dense `objpos.json` ones.
+    pub fn dense(self) -> bool {
+        matches!(self, FeatureKind::Objpos | FeatureKind::ObjposNamed)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DataConfig {
+    pub world: WorldKind,
+    /// Data directory (world `dir`); `--data-dir` overrides it.
+    pub dir: Option<PathBuf>,
+    pub dataset: Dataset,
+    pub train_split: String,
+    pub val_splits: Vec<String>,
+    /// Per-view features; with names (`*_named`) the grounding head reads the names too.
+    pub features: FeatureKind,
+    pub feature_file: Option<PathBuf>,
+    pub objpos: ObjposConfig,
+    pub synth: SynthConfig,
+}
+
+impl Default for DataConfig {
+    fn default() -> Self {
+        DataConfig {
+            world: WorldKind::Synth,
+            dir: None,
+            dataset: Dataset::R2r,
+            train_split: "train".into(),
+            val_splits: vec!["val_seen".into(), "val_unseen".into()],
+            features: FeatureKind::Objects,
+            feature_file: None,
+            objpos: ObjposConfig::default(),
+            synth: SynthConfig::default(),
+        }
+    }
+}

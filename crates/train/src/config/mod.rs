@@ -1,0 +1,206 @@
+//! Run configuration (`meta-explore train --config configs/X.toml`): typed sections with
+//! defaults, unknown keys rejected with the file and the key named. Sec. 4 of the paper gives
+//! the defaults' sources where it has them.
+
+mod data;
+mod model;
+mod train;
+
+pub use data::{DataConfig, FeatureKind, WorldKind};
+pub use model::{ModelConfig, ModelSize};
+pub use train::{LossWeights, TrainConfig};
+
+use me_sos::SosConfig;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// `objects_named` without a pretrained encoder to embed the names with: rejected by
+/// [`RunConfig::validate`] and, for configs built in code, by `Setup::open`.
+pub const NAMED_NEEDS_MINILM: &str = "data.features = \"objects_named\" (or \"objpos_named\") needs model.size = \"minilm\" (the names are embedded with the pretrained encoder)";
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunConfig {
+    /// The one seed of the run: data order, sampling, dropout, weight initialisation.
+    pub seed: u64,
+    pub data: DataConfig,
+    pub model: ModelConfig,
+    pub sos: SosConfig,
+    pub train: TrainConfig,
+}
+
+/// A config that cannot be used: the file and what is wrong, with the key.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {msg}")]
+pub struct ConfigError {
+    pub file: String,
+    pub msg: String,
+}
+
+impl RunConfig {
+    pub fn from_toml(text: &str, file: &Path) -> Result<Self, ConfigError> {
+        let err = |msg: String| ConfigError {
+            file: file.display().to_string(),
+            msg,
+        };
+        let c: RunConfig = toml::from_str(text).map_err(|e| err(e.to_string()))?;
+        c.validate().map_err(err)?;
+        Ok(c)
+    }
+
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            file: path.display().to_string(),
+            msg: e.to_string(),
+        })?;
+        Self::from_toml(&text, path)
+    }
+
+    /// Values no run can use, named by key.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.data.features == FeatureKind::File && self.data.feature_file.is_none() {
+            return Err("data.features = \"file\" needs data.feature_file".into());
+        }
+        if self.data.features.named() && self.model.size != ModelSize::Minilm {
+            return Err(NAMED_NEEDS_MINILM.into());
+        }
+        if self.model.size == ModelSize::Minilm && self.model.pretrained.is_none() {
+            return Err("model.size = \"minilm\" needs model.pretrained".into());
+        }
+        let m = &self.model;
+        if m.hidden == 0 || m.heads == 0 || !m.hidden.is_multiple_of(m.heads) {
+            return Err(format!(
+                "model.hidden = {} must be a positive multiple of model.heads = {}",
+                m.hidden, m.heads
+            ));
+        }
+        let map_set = m.map_hidden > 0 || m.map_heads > 0;
+        if map_set
+            && (m.map_hidden == 0 || m.map_heads == 0 || !m.map_hidden.is_multiple_of(m.map_heads))
+        {
+            return Err(format!(
+                "model.map_hidden = {} and model.map_heads = {} go together: a positive multiple of a positive head count",
+                m.map_hidden, m.map_heads
+            ));
+        }
+        let t = &self.train;
+        if t.batch_size == 0 || t.max_steps == 0 || t.eval_batch == 0 || t.workers == 0 {
+            return Err(
+                "train.batch_size, train.eval_batch, train.max_steps and train.workers must be > 0"
+                    .into(),
+            );
+        }
+        if t.checkpoint_every == 0 {
+            return Err("train.checkpoint_every must be > 0".into());
+        }
+        if !(0.0..=1.0).contains(&t.detour) {
+            return Err(format!("train.detour = {} must lie in [0, 1]", t.detour));
+        }
+        if !(0.0..1.0).contains(&t.feature_dropout) {
+            return Err(format!(
+                "train.feature_dropout = {} must lie in [0, 1)",
+                t.feature_dropout
+            ));
+        }
+        if !(t.lr > 0.0 && t.lr.is_finite()) {
+            return Err(format!("train.lr = {} must be a positive number", t.lr));
+        }
+        if !(0.0..=1.0).contains(&t.ml_weight) || !(0.0..=1.0).contains(&t.gamma) {
+            return Err("train.ml_weight and train.gamma must lie in [0, 1]".into());
+        }
+        self.data.objpos.validate()?;
+        self.sos.validate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::exploit::ExploitPolicy;
+    use me_env::Dataset;
+
+    fn parse(text: &str) -> Result<RunConfig, ConfigError> {
+        RunConfig::from_toml(text, Path::new("configs/x.toml"))
+    }
+
+    #[test]
+    fn defaults_and_overrides() {
+        let c =
+            parse("seed = 3\n[train]\nlr = 5e-5\nexploit = \"homing\"\n[sos]\neta = 16\n").unwrap();
+        assert_eq!(c.seed, 3);
+        assert_eq!(c.train.lr, 5e-5);
+        assert_eq!(c.train.exploit, ExploitPolicy::Homing);
+        assert_eq!(c.sos.eta, 16);
+        assert_eq!(c.train.batch_size, TrainConfig::default().batch_size);
+        assert_eq!(parse("").unwrap(), RunConfig::default());
+        let c = parse("[train]\nstudent_from = 7\n[train.student_loss]\nil = 0.0\n").unwrap();
+        assert_eq!(c.train.student_from, 7);
+        let sl = c.train.student_loss.unwrap();
+        assert_eq!((sl.il, sl.mode), (0.0, LossWeights::default().mode));
+        let e = parse("[train.student_loss]\nill = 0.0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("ill"), "{e}");
+    }
+
+    #[test]
+    fn unknown_keys_and_wrong_types_name_the_file_and_key() {
+        let e = parse("[train]\nlrr = 1e-4\n").unwrap_err().to_string();
+        assert!(e.contains("configs/x.toml") && e.contains("lrr"), "{e}");
+        let e = parse("[sos]\nboxes = \"lidar\"\n").unwrap_err().to_string();
+        assert!(e.contains("lidar") || e.contains("boxes"), "{e}");
+        let e = parse("[train]\nbatch_size = \"eight\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("batch_size"), "{e}");
+        let e = parse("[model]\nsize = \"minilm\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("model.pretrained"), "{e}");
+        let e = parse("[data]\nsynth = { seeds = 3 }\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("seeds"), "{e}");
+    }
+
+    #[test]
+    fn enum_keys_name_the_key_and_the_allowed_values() {
+        for (section, key, allowed) in [
+            ("data", "world", "dir"),
+            ("data", "dataset", "reverie"),
+            ("data", "features", "objpos_named"),
+            ("model", "size", "minilm"),
+        ] {
+            let e = parse(&format!("[{section}]\n{key} = \"bogus\"\n"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains(key) && e.contains("bogus") && e.contains(allowed),
+                "{key}: {e}"
+            );
+        }
+        let c =
+            parse("[data]\nworld = \"dir\"\ndataset = \"soon\"\nfeatures = \"objpos\"\n").unwrap();
+        assert_eq!(c.data.world, WorldKind::Dir);
+        assert_eq!(c.data.dataset, Dataset::Soon);
+        assert!(c.data.features.dense() && !c.data.features.named());
+        let e = parse("[data]\nfeatures = \"objects_named\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("needs model.size"), "{e}");
+    }
+
+    #[test]
+    fn map_width_and_heads_come_together() {
+        let ok = parse("[model]\nmap_hidden = 128\nmap_heads = 4\n").unwrap();
+        assert_eq!((ok.model.map_hidden, ok.model.map_heads), (128, 4));
+        for bad in [
+            "map_hidden = 128",
+            "map_heads = 4",
+            "map_hidden = 130\nmap_heads = 4",
+        ] {
+            let e = parse(&format!("[model]\n{bad}\n")).unwrap_err().to_string();
+            assert!(e.contains("model.map_hidden"), "{bad}: {e}");
+        }
+    }
+}

@@ -1,0 +1,119 @@
+//! The `train` section: schedule, optimiser, DAgger and A2C settings, loss weights, the run
+//! folder.
+
+use crate::exploit::ExploitPolicy;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LossWeights {
+    pub mode: f64,
+    pub progress: f64,
+    pub corr: f64,
+    pub il: f64,
+    pub og: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    pub iters: usize,
+    pub batch_size: usize,
+    /// Data-parallel worker threads per iteration (the batch is split between them, the
+    /// gradients summed): 2 uses both cores of a 2-core machine. A run repeats exactly for
+    /// the same `seed` and `workers`.
+    pub workers: usize,
+    pub lr: f64,
+    pub warmup_iters: usize,
+    pub weight_decay: f64,
+    /// Global gradient-norm clip.
+    pub grad_clip: f64,
+    /// Step budget `T` per episode (exploitation steps count too).
+    pub max_steps: usize,
+    /// DAgger: weight of the teacher-forced rollout; the student rollout samples.
+    pub ml_weight: f64,
+    /// DAgger: weight of the sampled student rollout (DUET: 1).
+    pub student_weight: f64,
+    /// DAgger: iterations of teacher forcing alone before the student rollout joins (0 = from
+    /// the first). A model from scratch learns fastest from the teacher; the student's own
+    /// off-path states are what calibrate the mode selector.
+    pub student_from: usize,
+    pub loss: LossWeights,
+    /// DAgger: the student rollout's own term weights (default: `loss`). E.g. `il = 0` lets the
+    /// student's off-path states teach the mode selector and progress monitor without
+    /// retraining the explorer on the expert's labels.
+    pub student_loss: Option<LossWeights>,
+    /// A2C finetuning after `iters` DAgger iterations.
+    pub a2c_iters: usize,
+    /// The first this many A2C iterations train the critic (and the other terms) but not the
+    /// actor's `L_RL`: a DAgger checkpoint's critic is untrained, and advantages against it
+    /// are noise that the policy would follow.
+    pub a2c_critic_warmup: usize,
+    pub gamma: f64,
+    pub entropy: f64,
+    pub exploit: ExploitPolicy,
+    /// Teacher rollouts leave the ground-truth path at a step with this probability
+    /// (mode-selector demonstrations).
+    pub detour: f64,
+    /// Environmental dropout of the view-feature channels in training rollouts (per episode,
+    /// the same channels in every view; 0 = off). See `RolloutOptions::feature_dropout`.
+    pub feature_dropout: f64,
+    /// Weights to start from (`.bpk` of a run or exported `.safetensors`), e.g. the DAgger
+    /// checkpoint that A2C finetunes.
+    pub init: Option<PathBuf>,
+    /// Checkpoint (and evaluate the val splits) every this many iterations.
+    pub checkpoint_every: usize,
+    /// Episodes per val split evaluated during training (0 = all; `eval` always runs all).
+    pub eval_episodes: usize,
+    pub eval_batch: usize,
+    /// The split whose SPL picks `best.bpk`.
+    pub select_split: String,
+    /// Run folder: checkpoints, metrics.jsonl, eval outputs.
+    pub out: PathBuf,
+}
+
+impl Default for LossWeights {
+    fn default() -> Self {
+        LossWeights {
+            mode: 1.0,
+            progress: 1.0,
+            corr: 1.0,
+            il: 1.0,
+            og: 1.0,
+        }
+    }
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            iters: 1000,
+            batch_size: 8,
+            workers: 1,
+            lr: 1e-4,
+            warmup_iters: 100,
+            weight_decay: 0.01,
+            grad_clip: 2.0,
+            max_steps: 15,
+            ml_weight: 0.2,
+            student_weight: 1.0,
+            student_from: 0,
+            loss: LossWeights::default(),
+            student_loss: None,
+            a2c_iters: 0,
+            a2c_critic_warmup: 0,
+            gamma: 0.9,
+            entropy: 0.01,
+            exploit: ExploitPolicy::Spectral,
+            detour: 0.2,
+            feature_dropout: 0.0,
+            init: None,
+            checkpoint_every: 200,
+            eval_episodes: 0,
+            eval_batch: 16,
+            select_split: "val_unseen".into(),
+            out: PathBuf::from("checkpoints/run"),
+        }
+    }
+}
