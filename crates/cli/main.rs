@@ -62,7 +62,8 @@ enum Command {
     /// Draw one evaluated episode's topological map (visited / observed nodes, trajectory,
     /// local goals with their S_nav, ground truth) as SVG, like the paper's Fig. 9.
     Viz(pictures::VizArgs),
-    /// Draw a run's training curves (loss, train SR, val SR / SPL) from metrics.jsonl as SVG.
+    /// Draw a run's training curves from metrics.jsonl as SVG: loss, train SR, val SR / SPL, and
+    /// for A2C the critic's explained variance and the reward components.
     Plot(pictures::PlotArgs),
     /// Validate a data directory, or write the synthetic world to disk.
     Data {

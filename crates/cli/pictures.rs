@@ -137,6 +137,21 @@ pub fn plot(a: PlotArgs) -> Result<ExitCode> {
         series(&|v| v["train_sr"].as_f64()),
         true,
     ));
+    // A2C: the critic's explained variance and the reward components per episode.
+    charts.push((
+        "critic_ev".into(),
+        "critic explained variance".into(),
+        series(&|v| v["a2c"]["critic_ev"].as_f64()),
+        true,
+    ));
+    for part in ["return", "total", "progress", "fidelity", "stop", "miss"] {
+        charts.push((
+            format!("reward_{part}"),
+            format!("A2C reward: {part} per episode"),
+            series(&|v| v["a2c"]["rewards"][part].as_f64()),
+            true,
+        ));
+    }
     let mut splits: Vec<String> = rows
         .iter()
         .filter_map(|v| v["split"].as_str().map(String::from))

@@ -199,6 +199,16 @@ impl BatchEnv {
         }
     }
 
+    /// The nodes episode `i` has stood on so far, from its start (`observe_one`'s `steps`
+    /// indexes it).
+    pub fn walked(&self, i: usize) -> Vec<usize> {
+        let s = &self.states[i];
+        s.trajectory
+            .iter()
+            .filter_map(|(v, _, _)| s.graph.node(v))
+            .collect()
+    }
+
     /// Leaderboard-format predictions of the trajectories so far.
     pub fn predictions(&self) -> Vec<Prediction> {
         self.states

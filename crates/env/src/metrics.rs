@@ -48,10 +48,20 @@ pub fn spl(success: bool, shortest: f64, length: f64) -> f64 {
 
 /// Dynamic time warping cost between a query and a reference path with geodesic costs.
 pub fn dtw(g: &NavGraph, query: &[usize], reference: &[usize]) -> f64 {
-    let (n, m) = (query.len(), reference.len());
+    dtw_prefixes(g, query, reference)
+        .last()
+        .copied()
+        .unwrap_or(f64::INFINITY)
+}
+
+/// The DTW cost of every prefix `query[..=k]` against the whole reference, in one pass: the
+/// dynamic programme's last column after each query node.
+pub fn dtw_prefixes(g: &NavGraph, query: &[usize], reference: &[usize]) -> Vec<f64> {
+    let m = reference.len();
     let mut prev = vec![f64::INFINITY; m + 1];
     let mut cur = vec![f64::INFINITY; m + 1];
     prev[0] = 0.0;
+    let mut out = Vec::with_capacity(query.len());
     for &q in query {
         cur[0] = f64::INFINITY;
         for j in 1..=m {
@@ -59,17 +69,23 @@ pub fn dtw(g: &NavGraph, query: &[usize], reference: &[usize]) -> f64 {
             cur[j] = g.dist(q, reference[j - 1]) + best;
         }
         std::mem::swap(&mut prev, &mut cur);
+        out.push(prev[m]);
     }
-    if n == 0 {
-        f64::INFINITY
-    } else {
-        prev[m]
-    }
+    out
 }
 
 /// nDTW = `exp(-DTW / (|R| * threshold))`, threshold = 3 m in R2R.
 pub fn ndtw(g: &NavGraph, query: &[usize], reference: &[usize], threshold: f64) -> f64 {
     (-dtw(g, query, reference) / (reference.len() as f64 * threshold)).exp()
+}
+
+/// nDTW of every prefix `query[..=k]` (A2C's path-fidelity reward, issue 15).
+pub fn prefix_ndtw(g: &NavGraph, query: &[usize], reference: &[usize], threshold: f64) -> Vec<f64> {
+    let scale = reference.len() as f64 * threshold;
+    dtw_prefixes(g, query, reference)
+        .into_iter()
+        .map(|d| (-d / scale).exp())
+        .collect()
 }
 
 /// SDTW = SR * nDTW.
@@ -157,6 +173,13 @@ mod tests {
         // Query stops at 2: nodes 3 and 4 align to 2 at costs 2 and 4.
         close(dtw(&g, &[0, 1, 2], &r), 6.0);
         close(ndtw(&g, &[0, 1, 2], &r, 3.0), (-6.0f64 / 15.0).exp());
+        // Every prefix's nDTW equals the nDTW of that prefix on its own.
+        let q = [0, 1, 2, 1, 3];
+        let p = prefix_ndtw(&g, &q, &r, 3.0);
+        assert_eq!(p.len(), q.len());
+        for k in 0..q.len() {
+            close(p[k], ndtw(&g, &q[..=k], &r, 3.0));
+        }
         // Detour to 5: best alignment pairs 5 with 1 (cost 3).
         close(dtw(&g, &[0, 1, 5, 1, 2, 3, 4], &r), 3.0);
         close(sdtw(false, 0.5), 0.0);

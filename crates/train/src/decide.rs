@@ -120,6 +120,7 @@ impl Looper<'_> {
             step.expert.push(expert);
             step.on_path.push(info.path.contains(&here));
             step.goal_distance.push(info.goal_distance(g, here));
+            step.moves.push(o.steps);
             step.words.push(info.tokens.len());
             step.object_target.push(object_target);
         }

@@ -6,7 +6,7 @@
 
 use crate::error::{Result, TrainError};
 use crate::language::WordCache;
-use crate::log::{Phase, ShardLog};
+use crate::log::{A2cLog, Phase, ShardLog};
 use crate::objective::{a2c_objective, dagger_objective, A2cSettings, Objective};
 use crate::replay::{replay, Grouping};
 use crate::rollout::{rollout, Drive, Rollout, RolloutInputs, RolloutOptions};
@@ -14,6 +14,8 @@ use crate::setup::{EpisodeInfo, Setup};
 use crate::trainer::derived_seed;
 use burn::prelude::*;
 use me_env::batch::BatchEnv;
+use me_env::episode::SUCCESS_RADIUS;
+use me_env::metrics::prefix_ndtw;
 use me_env::names::NameEmbeddings;
 use me_env::Episode;
 use me_model::{Agent, StepOutput};
@@ -69,10 +71,16 @@ pub fn iteration(
     };
     let mut rng = ChaCha8Rng::seed_from_u64(worker_seed(c.seed, "rollout", it, shard.worker));
     let phase = Phase::at(it, &c.train);
-    let (objective, rolled) = match phase {
-        Phase::Dagger => run.dagger(it, &mut rng)?,
-        Phase::A2cCriticWarmup => run.a2c(0.0, &mut rng)?,
-        Phase::A2c => run.a2c(1.0, &mut rng)?,
+    let (objective, rolled, a2c) = match phase {
+        Phase::Dagger => {
+            let (o, r) = run.dagger(it, &mut rng)?;
+            (o, r, None)
+        }
+        Phase::A2cCriticWarmup | Phase::A2c => {
+            let actor = if phase == Phase::A2c { 1.0 } else { 0.0 };
+            let (o, r, log) = run.a2c(actor, &mut rng)?;
+            (o, r, Some(log))
+        }
     };
     let log = ShardLog {
         phase,
@@ -87,6 +95,7 @@ pub fn iteration(
             .flat_map(|r| &r.records)
             .map(|x| x.counted_moves)
             .sum(),
+        a2c,
     };
     Ok((objective, log))
 }
@@ -203,24 +212,60 @@ impl ShardRun<'_> {
         Ok((objective, rolled))
     }
 
-    /// A2C (`L_fine`) over one sampled rollout, the actor's terms weighted `actor` (0 while
-    /// the critic warms up).
-    fn a2c(&self, actor: f64, rng: &mut ChaCha8Rng) -> Result<(Objective, Vec<Rollout>)> {
+    /// A2C (`L_fine`): the sampled rollout's A2C objective, its actor's terms weighted
+    /// `actor` (0 while the critic warms up), plus the teacher rollout's imitation objective
+    /// weighted `ml_weight` (`lambda L_IL`; VLN-HAMT's recipe), replayed in one pass.
+    fn a2c(&self, actor: f64, rng: &mut ChaCha8Rng) -> Result<(Objective, Vec<Rollout>, A2cLog)> {
         let t = &self.setup.config.train;
-        let s = self.rollout(Drive::Sample, rng)?;
+        let (b, d0) = (self.shard.batch, self.start_distances());
+        let mut rolled = vec![self.rollout(Drive::Sample, rng)?];
+        if t.ml_weight > 0.0 {
+            rolled.push(self.rollout(Drive::Teacher { detour: t.detour }, rng)?);
+        }
         let rules: Vec<_> = self.shard.eps.iter().map(|e| e.rule).collect();
+        let ndtw = self.prefix_ndtw(&rolled[0]);
         let settings = A2cSettings {
             gamma: t.gamma,
             entropy: t.entropy,
-            il: t.loss.il,
             actor,
+            reward: t.a2c_reward,
             rules: &rules,
+            ndtw: &ndtw,
             weights: &t.loss,
         };
-        let outs = self.replay(&[&s]);
-        let d0 = self.start_distances();
-        let o = a2c_objective(&s, &outs[0], &settings, &d0, self.shard.batch, self.device)
+        let outs = self.replay(&rolled.iter().collect::<Vec<_>>());
+        let (mut o, log) = a2c_objective(&rolled[0], &outs[0], &settings, &d0, b, self.device)
             .ok_or_else(|| TrainError::Invalid("a rollout made no decision".into()))?;
-        Ok((o, vec![s]))
+        let teacher = rolled
+            .get(1)
+            .and_then(|r| dagger_objective(r, &outs[1], &t.loss, &d0, b, self.device));
+        if let Some(tf) = teacher {
+            o.total = o.total + tf.total.mul_scalar(t.ml_weight as f32);
+            o.parts.extend(
+                tf.parts
+                    .into_iter()
+                    .map(|(k, v)| (format!("teacher_{k}"), v)),
+            );
+        }
+        // The sampled rollout is the one the log's success rate describes.
+        rolled.truncate(1);
+        Ok((o, rolled, log))
+    }
+
+    /// nDTW of every prefix of each episode's walked path against its ground truth.
+    fn prefix_ndtw(&self, r: &Rollout) -> Vec<Vec<f64>> {
+        let world = &self.setup.loaded.world;
+        self.shard
+            .eps
+            .iter()
+            .zip(self.shard.infos)
+            .zip(&r.paths)
+            .map(|((e, info), path)| {
+                world.graph(&e.scan).map_or_else(
+                    |_| vec![0.0; path.len()],
+                    |g| prefix_ndtw(g, path, &info.path, SUCCESS_RADIUS),
+                )
+            })
+            .collect()
     }
 }

@@ -255,6 +255,7 @@ mod tests {
             decisions: sizes.iter().map(|&n| step(n)).collect(),
             panoramas: vec![],
             final_distance: vec![],
+            paths: vec![],
         }
     }
 

@@ -1,5 +1,100 @@
-//! A2C finetuning signals (Sec. 3.4, docs/DESIGN.md 5): per-step rewards from geodesic progress,
-//! discounted returns, advantages against the critic.
+//! A2C finetuning signals (Sec. 3.4, docs/DESIGN.md 5): per-decision rewards, discounted
+//! returns, advantages against the critic.
+//!
+//! Two reward recipes (`train.a2c_reward`): `fidelity`, VLN-HAMT's R2R finetuning (progress
+//! quantised to +-1 plus the change in nDTW, a penalty for walking away from a goal within
+//! 1 m, +2 + 2 nDTW for a successful stop and -2 for a failed one, returns bootstrapped with
+//! the critic when the budget cuts the episode), and `progress`, the earlier one (+-1 progress,
+//! +-2 at the stop, a budget cut judged as a stop).
+
+use serde::{Deserialize, Serialize};
+
+/// Which per-decision reward A2C learns from (see the module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RewardKind {
+    #[default]
+    Fidelity,
+    Progress,
+}
+
+/// Where an episode stands at a decision: goal distance and the walked path's nDTW.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Standing {
+    pub distance: f64,
+    pub ndtw: f64,
+}
+
+/// A decision's reward by component, for the log; the reward is their sum.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Reward {
+    /// +1 closer to the goal, -1 farther, 0 level.
+    pub progress: f64,
+    /// The change in the walked path's nDTW.
+    pub fidelity: f64,
+    /// At a stop: +2 + 2 nDTW inside the success rule, else -2.
+    pub stop: f64,
+    /// Walking away from a goal within 1 m: -2 (1 - d).
+    pub miss: f64,
+}
+
+impl Reward {
+    pub fn total(&self) -> f64 {
+        self.progress + self.fidelity + self.stop + self.miss
+    }
+}
+
+/// VLN-HAMT's reward of one decision from `before` to `after`; `stop`: `Some(success)` when
+/// the decision stopped (then `after` is `before`).
+pub fn fidelity_reward(before: Standing, after: Standing, stop: Option<bool>) -> Reward {
+    match stop {
+        Some(true) => Reward {
+            stop: 2.0 + 2.0 * before.ndtw,
+            ..Reward::default()
+        },
+        Some(false) => Reward {
+            stop: -2.0,
+            ..Reward::default()
+        },
+        None => {
+            let miss = if before.distance <= 1.0 && after.distance > before.distance {
+                -2.0 * (1.0 - before.distance)
+            } else {
+                0.0
+            };
+            Reward {
+                progress: step_reward(before.distance, after.distance, None),
+                fidelity: after.ndtw - before.ndtw,
+                stop: 0.0,
+                miss,
+            }
+        }
+    }
+}
+
+/// The `fidelity` rewards of one episode's decisions: `at[j]` where decision `j` stood,
+/// `stops[j]` whether it stopped, `end` where the episode ended and `succeeds` the success
+/// rule. Returns the rewards and whether the budget cut the episode (its last decision did
+/// not stop), in which case the returns bootstrap from the critic.
+pub fn fidelity_rewards(
+    at: &[Standing],
+    stops: &[bool],
+    end: Standing,
+    succeeds: impl Fn(f64) -> bool,
+) -> (Vec<Reward>, bool) {
+    let rewards = (0..at.len())
+        .map(|j| {
+            let stop = stops[j].then(|| succeeds(at[j].distance));
+            let after = if stops[j] {
+                at[j]
+            } else {
+                at.get(j + 1).copied().unwrap_or(end)
+            };
+            fidelity_reward(at[j], after, stop)
+        })
+        .collect();
+    (rewards, !stops.last().copied().unwrap_or(true))
+}
 
 /// Reward of one step. `stop`: `None` for a move, else whether the stop succeeds under the
 /// data set's rule (radius for R2R / SOON, visibility for REVERIE): +2 or -2. A move earns +1
@@ -88,6 +183,37 @@ mod tests {
             episode_rewards(&[9.0, 6.0], &[false, false], 2.5, ok),
             vec![1.0, 3.0]
         );
+    }
+
+    #[test]
+    fn fidelity_rewards_by_hand() {
+        let at = |distance, ndtw| Standing { distance, ndtw };
+        let ok = |d: f64| d <= 3.0;
+        // Two moves closer (nDTW 1.0 -> 0.9 -> 0.8), then a successful stop at 2 m.
+        let (r, cut) = fidelity_rewards(
+            &[at(9.0, 1.0), at(6.0, 0.9), at(2.0, 0.8)],
+            &[false, false, true],
+            at(2.0, 0.8),
+            ok,
+        );
+        assert!(!cut);
+        let t: Vec<f64> = r.iter().map(Reward::total).collect();
+        let want = [1.0 - 0.1, 1.0 - 0.1, 2.0 + 1.6];
+        for (a, b) in t.iter().zip(want) {
+            assert!((a - b).abs() < 1e-12, "{t:?}");
+        }
+        // Standing 0.5 m from the goal and walking away: -1 and the miss penalty -1.
+        let r = fidelity_reward(at(0.5, 0.7), at(2.5, 0.6), None);
+        assert_eq!((r.progress, r.miss), (-1.0, -1.0));
+        assert!((r.total() - (-2.1)).abs() < 1e-12);
+        // A failed stop is -2 whatever the nDTW; a budget cut is not a stop.
+        assert_eq!(
+            fidelity_reward(at(5.0, 0.9), at(5.0, 0.9), Some(false)).total(),
+            -2.0
+        );
+        let (r, cut) = fidelity_rewards(&[at(9.0, 1.0)], &[false], at(8.0, 0.95), ok);
+        assert!(cut);
+        assert!((r[0].total() - (1.0 - 0.05)).abs() < 1e-12);
     }
 
     #[test]

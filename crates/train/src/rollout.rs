@@ -89,6 +89,8 @@ pub struct DecisionStep {
     pub on_path: Vec<bool>,
     /// Geodesic distance to the goal at the decision.
     pub goal_distance: Vec<f64>,
+    /// Moves walked before the decision: its node's index in [`Rollout::paths`].
+    pub moves: Vec<usize>,
     /// Real words of each row's instruction.
     pub words: Vec<usize>,
     /// Index of the target object among the row's object tokens, at a goal that shows it
@@ -104,6 +106,7 @@ impl DecisionStep {
             taken: Vec::with_capacity(n),
             on_path: Vec::with_capacity(n),
             goal_distance: Vec::with_capacity(n),
+            moves: Vec::with_capacity(n),
             words: Vec::with_capacity(n),
             object_target: Vec::with_capacity(n),
             ..Default::default()
@@ -131,6 +134,8 @@ pub struct Rollout {
     pub decisions: Vec<DecisionStep>,
     pub panoramas: Vec<PanoramaRecord>,
     pub final_distance: Vec<f64>,
+    /// Each episode's walked nodes, from its start.
+    pub paths: Vec<Vec<usize>>,
 }
 
 /// What a rollout reads besides the environment: its inputs and, when the model runs (not
@@ -296,6 +301,7 @@ fn finish(
     let final_distance = (0..env.len())
         .map(|i| infos[i].goal_distance(env.graph(i), env.node(i)))
         .collect();
+    let paths = (0..env.len()).map(|i| env.walked(i)).collect();
     let records = walks
         .into_iter()
         .enumerate()
@@ -321,6 +327,7 @@ fn finish(
         decisions,
         panoramas,
         final_distance,
+        paths,
     }
 }
 

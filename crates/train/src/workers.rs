@@ -61,7 +61,12 @@ pub fn batch_gradients(
         .filter(|s| !s.eps.is_empty())
         .collect();
     if shards.len() == 1 {
-        return shard_gradients(setup, agent, language, &shards[0], it, device);
+        let (loss, grads, log) = shard_gradients(setup, agent, language, &shards[0], it, device)?;
+        return Ok((
+            loss,
+            grads,
+            ShardLog::merge(vec![(shards[0].eps.len(), log)]),
+        ));
     }
     let results: Vec<Result<(f32, GradientsParams, ShardLog)>> = std::thread::scope(|scope| {
         let handles: Vec<_> = shards

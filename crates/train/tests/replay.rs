@@ -79,16 +79,24 @@ fn objective(
         let rules: Vec<_> = (0..b)
             .map(|_| me_env::episode::SuccessRule::Radius)
             .collect();
+        // A made-up nDTW per prefix: the objective only reads it.
+        let ndtw: Vec<Vec<f64>> = roll
+            .paths
+            .iter()
+            .map(|p| (0..p.len()).map(|k| 1.0 / (1.0 + k as f64)).collect())
+            .collect();
         let s = A2cSettings {
             gamma: 0.9,
             entropy: 0.01,
-            il: 0.2,
             actor: 1.0,
+            reward: me_train::rl::RewardKind::Fidelity,
             rules: &rules,
+            ndtw: &ndtw,
             weights: w,
         };
         a2c_objective(roll, &outs[0], &s, &d0, b, &device)
             .unwrap()
+            .0
             .total
     } else {
         dagger_objective(roll, &outs[0], w, &d0, b, &device)

@@ -2,6 +2,7 @@
 //! folder.
 
 use crate::exploit::ExploitPolicy;
+use crate::rl::RewardKind;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -31,7 +32,8 @@ pub struct TrainConfig {
     pub grad_clip: f64,
     /// Step budget `T` per episode (exploitation steps count too).
     pub max_steps: usize,
-    /// DAgger: weight of the teacher-forced rollout; the student rollout samples.
+    /// Weight of the teacher-forced rollout: DAgger's, and A2C's imitation term `lambda L_IL`
+    /// (VLN-HAMT: 0.2); the student rollout samples.
     pub ml_weight: f64,
     /// DAgger: weight of the sampled student rollout (DUET: 1).
     pub student_weight: f64,
@@ -52,6 +54,8 @@ pub struct TrainConfig {
     pub a2c_critic_warmup: usize,
     pub gamma: f64,
     pub entropy: f64,
+    /// A2C's reward recipe (`crate::rl`): `fidelity` (VLN-HAMT's) or `progress`.
+    pub a2c_reward: RewardKind,
     pub exploit: ExploitPolicy,
     /// Teacher rollouts leave the ground-truth path at a step with this probability
     /// (mode-selector demonstrations).
@@ -105,6 +109,7 @@ impl Default for TrainConfig {
             a2c_critic_warmup: 0,
             gamma: 0.9,
             entropy: 0.01,
+            a2c_reward: RewardKind::Fidelity,
             exploit: ExploitPolicy::Spectral,
             detour: 0.2,
             feature_dropout: 0.0,
