@@ -84,6 +84,35 @@ impl AgentConfig {
         self.map_heads.unwrap_or(self.lang.heads)
     }
 
+    /// Sizes `init` can build (the config is read from weights files and `agent.json`, so
+    /// it is checked before use); the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        use crate::lang::{check_dropout, in_range, MAX_LAYERS, MAX_ROWS, MAX_WIDTH};
+        self.lang.validate().map_err(|e| format!("lang.{e}"))?;
+        let (d, heads) = (self.hidden(), self.heads());
+        in_range("map_hidden", d, MAX_WIDTH)?;
+        in_range("map_heads", heads, d)?;
+        if !d.is_multiple_of(heads) {
+            return Err(format!(
+                "map_hidden = {d} is not a multiple of map_heads = {heads}"
+            ));
+        }
+        in_range("view_dim", self.view_dim, MAX_WIDTH)?;
+        in_range("max_steps", self.max_steps, MAX_ROWS)?;
+        if let Some(e) = self.object_name_dim {
+            in_range("object_name_dim", e, MAX_WIDTH)?;
+        }
+        for (name, n) in [
+            ("pano_layers", self.pano_layers),
+            ("cross_layers", self.cross_layers),
+        ] {
+            if n > MAX_LAYERS {
+                return Err(format!("{name} = {n} is above {MAX_LAYERS}"));
+            }
+        }
+        check_dropout("dropout", self.dropout)
+    }
+
     pub fn init(&self, device: &Device) -> Agent {
         let d = self.hidden();
         let heads = self.heads();

@@ -172,8 +172,12 @@ pub fn read_config(path: &Path) -> Result<AgentConfig> {
             path.display()
         ))
     })?;
-    serde_json::from_str(text)
-        .map_err(|e| ModelError::Invalid(format!("{}: metadata `config`: {e}", path.display())))
+    let config: AgentConfig = serde_json::from_str(text)
+        .map_err(|e| ModelError::Invalid(format!("{}: metadata `config`: {e}", path.display())))?;
+    config
+        .validate()
+        .map_err(|e| ModelError::Invalid(format!("{}: metadata `config`: {e}", path.display())))?;
+    Ok(config)
 }
 
 /// Loads weights into an existing agent; every tensor must be present and fit. An export

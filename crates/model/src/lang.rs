@@ -38,7 +38,72 @@ pub struct BertConfig {
     pub activation: Option<Activation>,
 }
 
+/// Upper bounds on what a config file may ask [`BertConfig::init`] and
+/// [`crate::agent::AgentConfig::init`] to build: far above any real model, low enough that a
+/// corrupt file cannot make `init` loop for ever or overflow a capacity.
+pub const MAX_WIDTH: usize = 1 << 16;
+pub const MAX_LAYERS: usize = 256;
+pub const MAX_ROWS: usize = 1 << 24;
+
+/// Our field names -> Hugging Face's `config.json` keys.
+const HF_KEYS: &[(&str, &str)] = &[
+    ("vocab_size", "vocab_size"),
+    ("hidden", "hidden_size"),
+    ("layers", "num_hidden_layers"),
+    ("heads", "num_attention_heads"),
+    ("intermediate", "intermediate_size"),
+    ("max_position", "max_position_embeddings"),
+    ("type_vocab", "type_vocab_size"),
+    ("layer_norm_eps", "layer_norm_eps"),
+    ("dropout", "hidden_dropout_prob"),
+];
+
+/// `name` lies in `1..=max`.
+pub(crate) fn in_range(name: &str, x: usize, max: usize) -> Result<(), String> {
+    if (1..=max).contains(&x) {
+        Ok(())
+    } else {
+        Err(format!("{name} = {x} must lie in 1..={max}"))
+    }
+}
+
+/// A dropout probability burn accepts: finite, in `[0, 1)`.
+pub(crate) fn check_dropout(name: &str, p: f64) -> Result<(), String> {
+    if p.is_finite() && (0.0..1.0).contains(&p) {
+        Ok(())
+    } else {
+        Err(format!("{name} = {p} must lie in [0, 1)"))
+    }
+}
+
 impl BertConfig {
+    /// Sizes `init` can build (read from files, so checked before use): every width and
+    /// count positive and bounded, `hidden` a multiple of `heads`.
+    pub fn validate(&self) -> Result<(), String> {
+        in_range("hidden", self.hidden, MAX_WIDTH)?;
+        in_range("heads", self.heads, self.hidden)?;
+        if !self.hidden.is_multiple_of(self.heads) {
+            return Err(format!(
+                "hidden = {} is not a multiple of heads = {}",
+                self.hidden, self.heads
+            ));
+        }
+        in_range("intermediate", self.intermediate, 4 * MAX_WIDTH)?;
+        in_range("vocab_size", self.vocab_size, MAX_ROWS)?;
+        in_range("max_position", self.max_position, MAX_ROWS)?;
+        in_range("type_vocab", self.type_vocab, MAX_ROWS)?;
+        if self.layers > MAX_LAYERS {
+            return Err(format!("layers = {} is above {MAX_LAYERS}", self.layers));
+        }
+        if !(self.layer_norm_eps.is_finite() && self.layer_norm_eps >= 0.0) {
+            return Err(format!(
+                "layer_norm_eps = {} must be >= 0",
+                self.layer_norm_eps
+            ));
+        }
+        check_dropout("dropout", self.dropout)
+    }
+
     /// Reads a Hugging Face `config.json` of a BERT model.
     pub fn from_hf_json(path: &Path) -> crate::Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| ModelError::io(path, e))?;
@@ -62,7 +127,7 @@ impl BertConfig {
                 )))
             }
         };
-        Ok(BertConfig {
+        let c = BertConfig {
             vocab_size: get("vocab_size")?,
             hidden: get("hidden_size")?,
             layers: get("num_hidden_layers")?,
@@ -73,7 +138,16 @@ impl BertConfig {
             layer_norm_eps: v["layer_norm_eps"].as_f64().unwrap_or(1e-12),
             dropout: v["hidden_dropout_prob"].as_f64().unwrap_or(0.1),
             activation,
-        })
+        };
+        c.validate().map_err(|e| {
+            // Name the key as the file spells it.
+            let e = HF_KEYS
+                .iter()
+                .find(|(ours, _)| e.starts_with(&format!("{ours} ")))
+                .map_or(e.clone(), |(ours, hf)| e.replacen(ours, hf, 1));
+            ModelError::Invalid(format!("{}: {e}", path.display()))
+        })?;
+        Ok(c)
     }
 
     pub fn init(&self, device: &Device) -> BertEncoder {

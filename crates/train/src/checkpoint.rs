@@ -108,8 +108,10 @@ impl RunDir {
     pub fn agent_config(&self) -> Result<AgentConfig> {
         let p = self.path("agent.json");
         let text = std::fs::read_to_string(&p).map_err(io_err(&p))?;
-        serde_json::from_str(&text)
-            .map_err(|e| TrainError::Invalid(format!("{}: {e}", p.display())))
+        let bad = |e: String| TrainError::Invalid(format!("{}: {e}", p.display()));
+        let c: AgentConfig = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        c.validate().map_err(bad)?;
+        Ok(c)
     }
 }
 

@@ -307,6 +307,32 @@ impl RunConfig {
                 m.hidden, m.heads
             ));
         }
+        // Sizes a model can be built with (a typo such as `lang_layers = 1e9` must not hang
+        // or overflow `init`); the bounds are me-model's own.
+        use me_model::lang::{MAX_LAYERS, MAX_ROWS, MAX_WIDTH};
+        if m.hidden.max(m.map_hidden) > MAX_WIDTH {
+            return Err(format!(
+                "model.hidden and model.map_hidden must be at most {MAX_WIDTH}"
+            ));
+        }
+        for (k, n) in [
+            ("lang_layers", m.lang_layers),
+            ("cross_layers", m.cross_layers),
+            ("pano_layers", m.pano_layers),
+        ] {
+            if n > MAX_LAYERS {
+                return Err(format!("model.{k} = {n} is above {MAX_LAYERS}"));
+            }
+        }
+        if m.max_words == 0 || m.max_words > MAX_ROWS {
+            return Err(format!(
+                "model.max_words = {} must lie in 1..={MAX_ROWS}",
+                m.max_words
+            ));
+        }
+        if !(m.dropout.is_finite() && (0.0..1.0).contains(&m.dropout)) {
+            return Err(format!("model.dropout = {} must lie in [0, 1)", m.dropout));
+        }
         let map_set = m.map_hidden > 0 || m.map_heads > 0;
         if map_set
             && (m.map_hidden == 0 || m.map_heads == 0 || !m.map_hidden.is_multiple_of(m.map_heads))
@@ -322,6 +348,13 @@ impl RunConfig {
                 "train.batch_size, train.eval_batch, train.max_steps and train.workers must be > 0"
                     .into(),
             );
+        }
+        if t.max_steps > MAX_ROWS / 2 {
+            return Err(format!(
+                "train.max_steps = {} is above {}",
+                t.max_steps,
+                MAX_ROWS / 2
+            ));
         }
         if t.checkpoint_every == 0 {
             return Err("train.checkpoint_every must be > 0".into());
@@ -392,6 +425,27 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("seeds"), "{e}");
+    }
+
+    #[test]
+    fn sizes_no_model_can_be_built_with_are_refused_by_key() {
+        // Found by tests/fuzz_loaders.rs: each of these validated, then panicked or hung in
+        // the agent's `init`.
+        for (bad, key) in [
+            ("[model]\ndropout = 1.5", "model.dropout"),
+            ("[model]\ndropout = -1.0", "model.dropout"),
+            ("[model]\nlang_layers = 1000000000", "model.lang_layers"),
+            ("[model]\ncross_layers = 1000000000", "model.cross_layers"),
+            ("[model]\nhidden = 1048576\nheads = 4", "model.hidden"),
+            ("[model]\nmax_words = 0", "model.max_words"),
+            (
+                "[train]\nmax_steps = 18446744073709551615",
+                "train.max_steps",
+            ),
+        ] {
+            let e = parse(bad).unwrap_err().to_string();
+            assert!(e.contains(key), "{bad}: {e}");
+        }
     }
 
     #[test]
