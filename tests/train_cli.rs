@@ -78,9 +78,14 @@ fn train_eval_export_and_reload() {
         }
     }
     let a2c = log.iter().find(|v| v["phase"] == "a2c").unwrap();
-    for k in ["rl", "critic", "neg_entropy", "return"] {
+    for k in ["rl", "critic", "neg_entropy", "teacher_il"] {
         assert!(a2c["loss"][k].is_number(), "{k} in {a2c}");
     }
+    // The rewards and the critic's fit have their own record.
+    for k in ["return", "progress", "fidelity", "stop", "miss"] {
+        assert!(a2c["a2c"]["rewards"][k].is_number(), "{k} in {a2c}");
+    }
+    assert!(a2c["a2c"]["critic_ev"].is_number(), "{a2c}");
     for f in [
         "state.json",
         "best.bpk",
