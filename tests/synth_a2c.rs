@@ -55,7 +55,11 @@ select_split = "val_seen"
     let run = dir.path().join("run");
     ok(&["train", "--config", s(&cfg), "--out", s(&run)]);
     let log = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
-    let lines: Vec<serde_json::Value> = log.lines().map(json).filter(|v| v.get("a2c").is_some()).collect();
+    let lines: Vec<serde_json::Value> = log
+        .lines()
+        .map(json)
+        .filter(|v| v.get("a2c").is_some())
+        .collect();
     assert_eq!(lines.len(), 160);
     assert_eq!(lines[0]["phase"], "a2c_critic_warmup");
     assert_eq!(lines[159]["phase"], "a2c");
@@ -65,8 +69,14 @@ select_split = "val_seen"
         .collect();
     let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
     let (first, last) = (mean(&ev[..20]), mean(&ev[120..]));
-    assert!(first < 0.05, "an untrained critic explains nothing yet: {first}");
-    assert!(last > 0.15, "the critic must come to explain the returns: {last} (ev {ev:?})");
+    assert!(
+        first < 0.05,
+        "an untrained critic explains nothing yet: {first}"
+    );
+    assert!(
+        last > 0.15,
+        "the critic must come to explain the returns: {last} (ev {ev:?})"
+    );
     // The reward components are logged.
     for k in ["progress", "fidelity", "stop", "miss", "return"] {
         assert!(lines[159]["a2c"]["rewards"][k].is_number(), "{k}");

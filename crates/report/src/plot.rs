@@ -101,12 +101,15 @@ impl Scatter<'_> {
                 pts.join(" ")
             );
         }
-        s += &format!(
-            "<text x=\"{}\" y=\"{}\" text-anchor=\"end\" fill=\"#555\">{drawn} of {} points shown</text>\n",
-            w - m,
-            top + 44.0,
-            self.points.len()
-        );
+        // Only a scatter says how much of it is drawn.
+        if !self.points.is_empty() {
+            s += &format!(
+                "<text x=\"{}\" y=\"{}\" text-anchor=\"end\" fill=\"#555\">{drawn} of {} points shown</text>\n",
+                w - m,
+                top + 44.0,
+                self.points.len()
+            );
+        }
         s + "</svg>\n"
     }
 }
