@@ -211,6 +211,108 @@ fn resume_equals_uninterrupted() {
     assert_eq!(before, std::fs::read(b.join("metrics.jsonl")).unwrap());
 }
 
+/// A run continues on another machine from nothing but a copy of its `export/` folder: the
+/// iteration count, the log and the wall time carry on.
+#[test]
+fn a_run_continues_from_its_export_on_another_machine() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tiny_config(dir.path(), "");
+    let first = dir.path().join("first");
+    run_ok(&[
+        "train",
+        "--config",
+        &cfg,
+        "--out",
+        s(&first),
+        "--stop-after",
+        "2",
+    ]);
+    let export = first.join("export");
+    for f in [
+        "agent.safetensors",
+        "progress.json",
+        "metrics.jsonl",
+        "run-config.toml",
+    ] {
+        assert!(export.join(f).exists(), "{f}");
+    }
+    let progress = json(&std::fs::read_to_string(export.join("progress.json")).unwrap());
+    assert_eq!(progress["iter"], 2);
+    let seconds = progress["seconds"].as_f64().unwrap();
+    assert!(seconds > 0.0);
+    // The "other machine": only the kept export, copied away; the run folder is gone.
+    let keep = dir.path().join("keep");
+    std::fs::create_dir_all(&keep).unwrap();
+    for e in std::fs::read_dir(&export).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), keep.join(e.file_name())).unwrap();
+    }
+    std::fs::remove_dir_all(&first).unwrap();
+    let second = dir.path().join("second");
+    let keep_arg = s(&keep).to_string();
+    run_ok(&[
+        "train",
+        "--config",
+        &cfg,
+        "--out",
+        s(&second),
+        "--resume-from",
+        &keep_arg,
+    ]);
+    let iters: Vec<u64> = log_without_time(&second)
+        .iter()
+        .filter(|v| v.get("phase").is_some())
+        .map(|v| v["iter"].as_u64().unwrap())
+        .collect();
+    assert_eq!(iters, [1, 2, 3, 4], "the log carries on");
+    let state = json(&std::fs::read_to_string(second.join("state.json")).unwrap());
+    assert_eq!(state["iter"], 4);
+    assert!(state["seconds"].as_f64().unwrap() > seconds, "{state}");
+    // An export folder without its weights is named.
+    std::fs::remove_file(keep.join("agent.safetensors")).unwrap();
+    fails(
+        &[
+            "train",
+            "--config",
+            &cfg,
+            "--out",
+            s(&dir.path().join("third")),
+            "--resume-from",
+            &keep_arg,
+        ],
+        &["agent.safetensors"],
+    );
+}
+
+/// `scripts/long_run.sh` trains in legs and keeps each leg's export; run again, it finds the
+/// schedule done.
+#[test]
+fn long_run_script_trains_in_legs_and_keeps_the_export() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tiny_config(dir.path(), "");
+    let (run, keep) = (dir.path().join("run"), dir.path().join("keep"));
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/long_run.sh");
+    let go = || {
+        let o = std::process::Command::new("sh")
+            .arg(&script)
+            .args([&cfg, s(&run), s(&keep), "2"])
+            .env("BIN", env!("CARGO_BIN_EXE_meta-explore"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        stdout(&o)
+    };
+    let out = go();
+    assert!(
+        out.contains("leg from iteration 0 to 2") && out.contains("leg from iteration 2 to 4"),
+        "{out}"
+    );
+    let progress = json(&std::fs::read_to_string(keep.join("progress.json")).unwrap());
+    assert_eq!(progress["iter"], 4);
+    assert!(keep.join("agent.safetensors").exists());
+    assert!(go().contains("done at iteration 4"));
+}
+
 /// Data-parallel workers: with nothing random in the rollout (teacher forcing without
 /// detours, no dropout) two workers' summed objective and gradients equal one worker's; with
 /// sampling and dropout on, a two-worker run repeats exactly and resumes like an

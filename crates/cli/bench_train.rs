@@ -12,7 +12,7 @@ use anyhow::Result;
 use me_model::DeviceKind;
 use me_train::evaluate::evaluate;
 use me_train::language::WordCache;
-use me_train::trainer::{train, TrainHooks};
+use me_train::trainer::{train, Start, TrainHooks};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -111,7 +111,7 @@ fn time_training(
         times: Default::default(),
         words,
     };
-    train(setup, false, None, &clocks)?;
+    train(setup, &Start::Fresh, None, &clocks)?;
     let c = clocks.times.into_inner().unwrap_or_default();
     let (first, last) = (c[0], c[c.len() - 1]);
     let cpu = (last.1 - first.1) / last.0.duration_since(first.0).as_secs_f64();

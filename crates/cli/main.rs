@@ -47,11 +47,15 @@ pub struct DataArgs {
 enum Command {
     /// Train the Meta-Explore agent: DAgger (teacher + sampled student rollouts, expert labels,
     /// mode demonstrations with detours), then A2C finetuning. Writes checkpoints, best.bpk
-    /// (by the selection split's SPL) and metrics.jsonl to the run folder.
+    /// (by the selection split's SPL) and metrics.jsonl to the run folder, and refreshes its
+    /// `export/` (weights without a frozen MiniLM, progress, log, config: small enough to
+    /// commit) at every checkpoint.
     ///
     /// Zero setup: `meta-explore train --config configs/demo.toml` (synthetic world, < 5 min).
     /// Real data: `meta-explore train --config configs/r2r.toml --data-dir DIR`.
-    /// `--resume` continues a run from its last checkpoint with the optimiser state.
+    /// `--resume` continues a run from its last checkpoint with the optimiser state;
+    /// `--resume-from KEEP` continues it on another machine from a copy of its `export/`.
+    /// `scripts/long_run.sh` runs a long run in legs, keeping each leg's export.
     Train(run::TrainArgs),
     /// Evaluate a checkpoint on splits with an exploitation policy (or `--exploit all`, the
     /// paper's Table 3). Writes metrics JSON, leaderboard predictions, per-episode trajectories

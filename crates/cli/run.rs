@@ -2,10 +2,10 @@
 
 use anyhow::{anyhow, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use me_train::config::{ModelSize, RunConfig, WorldKind};
+use me_train::config::{RunConfig, WorldKind};
 use me_train::log::IterationLog;
 use me_train::setup::Setup;
-use me_train::trainer::{train, TrainHooks};
+use me_train::trainer::{exports_without_language, train, Start, TrainHooks};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -38,8 +38,14 @@ pub struct TrainArgs {
     #[arg(long)]
     pub a2c_iters: Option<usize>,
     /// Continue the run in the run folder from its last checkpoint (optimiser state too).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume_from")]
     pub resume: bool,
+    /// Start an empty run folder from an export folder of the run: the `export/` every
+    /// checkpoint refreshes (weights without a frozen MiniLM, `progress.json`, `metrics.jsonl`,
+    /// `run-config.toml`), e.g. committed from another machine. The iteration count, the log
+    /// and the wall time carry on; the optimiser starts afresh.
+    #[arg(long, value_name = "DIR")]
+    pub resume_from: Option<PathBuf>,
     /// Checkpoint and exit after this many iterations (time-boxed sessions; `--resume` later
     /// continues the same schedule).
     #[arg(long, value_name = "N")]
@@ -139,7 +145,12 @@ pub fn train_cmd(a: TrainArgs) -> Result<ExitCode> {
     main.set_style(
         ProgressStyle::with_template("{bar:30} {pos}/{len} it [{elapsed} < {eta}] {msg}").unwrap(),
     );
-    let report = train(&setup, a.resume, a.stop_after, &Bars { main: main.clone() })?;
+    let start = match (a.resume, a.resume_from) {
+        (true, _) => Start::Resume,
+        (false, Some(dir)) => Start::FromExport(dir),
+        (false, None) => Start::Fresh,
+    };
+    let report = train(&setup, &start, a.stop_after, &Bars { main: main.clone() })?;
     main.finish_and_clear();
     let out = &setup.config.train.out;
     eprintln!(
@@ -169,8 +180,7 @@ pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {
     if a.without_language {
         // Only a frozen encoder equals the published weights eval will load in its place.
         let cfg = run.path("config.toml");
-        let frozen = RunConfig::load(&cfg)
-            .is_ok_and(|c| c.model.freeze_language && c.model.size == ModelSize::Minilm);
+        let frozen = RunConfig::load(&cfg).is_ok_and(|c| exports_without_language(&c));
         if !frozen {
             return Err(anyhow!(
                 "--without-language: {} does not keep a pretrained language encoder frozen (model.size = \"minilm\", model.freeze_language = true); its trained encoder would be lost",

@@ -7,7 +7,7 @@
 use crate::error::{io_err, Result, TrainError};
 use burn::optim::ModuleOptimizer;
 use me_env::io::write_atomic;
-use me_model::io::{checkpoint_bytes, load_checkpoint};
+use me_model::io::{checkpoint_bytes, load_checkpoint, load_weights, save_safetensors_with};
 use me_model::{Agent, AgentConfig};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -25,6 +25,9 @@ pub struct RunState {
     /// Best selection-split SPL so far and the iteration that reached it.
     pub best_spl: Option<f64>,
     pub best_iter: Option<usize>,
+    /// Wall-clock seconds of training over every leg of the run (restarts included).
+    #[serde(default)]
+    pub seconds: f64,
 }
 
 impl RunState {
@@ -111,6 +114,52 @@ impl RunDir {
             .load(&p)
             .map_err(|e| TrainError::Invalid(format!("{}: {e}", p.display())))?;
         Ok((state, optim))
+    }
+
+    /// Writes `export/`, the part of the run worth committing: the weights as safetensors
+    /// (without a frozen pretrained encoder when `language` is false), `progress.json` (the
+    /// state), `metrics.jsonl` and `run-config.toml`. A run on another machine continues from
+    /// it (`train --resume-from`), without the optimiser state.
+    pub fn save_export(
+        &self,
+        agent: &Agent,
+        config: &AgentConfig,
+        state: &RunState,
+        language: bool,
+    ) -> Result<()> {
+        let dir = self.path("export");
+        std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+        save_safetensors_with(agent, config, &dir.join("agent.safetensors"), language)?;
+        for (from, to) in [
+            ("metrics.jsonl", "metrics.jsonl"),
+            ("config.toml", "run-config.toml"),
+        ] {
+            let p = self.path(from);
+            let bytes = std::fs::read(&p).map_err(io_err(&p))?;
+            write_atomic(&dir.join(to), &bytes)?;
+        }
+        let mut progress = state.clone();
+        progress.checkpoint.clear();
+        progress.optimizer.clear();
+        let json = serde_json::to_string_pretty(&progress).expect("state serialises");
+        Ok(write_atomic(&dir.join("progress.json"), json.as_bytes())?)
+    }
+
+    /// Starts this (empty) run folder from an export folder `from` ([`RunDir::save_export`]):
+    /// its weights into `agent`, its log cut back to its iteration. Returns its state; the
+    /// optimiser starts afresh.
+    pub fn adopt_export(&self, from: &Path, agent: &mut Agent) -> Result<RunState> {
+        let p = from.join("progress.json");
+        let text = std::fs::read_to_string(&p).map_err(io_err(&p))?;
+        let state: RunState = serde_json::from_str(&text)
+            .map_err(|e| TrainError::Invalid(format!("{}: {e}", p.display())))?;
+        load_weights(agent, &from.join("agent.safetensors"))?;
+        let log = from.join("metrics.jsonl");
+        let bytes = std::fs::read(&log).map_err(io_err(&log))?;
+        let own = self.path("metrics.jsonl");
+        write_atomic(&own, &bytes)?;
+        truncate_log(&own, state.iter)?;
+        Ok(state)
     }
 
     /// The agent architecture saved with the run.

@@ -13,6 +13,7 @@
 //! uninterrupted one with the same `train.workers`.
 
 use crate::checkpoint::{append, truncate_log, RunDir, RunState};
+use crate::config::{ModelSize, RunConfig};
 use crate::error::{Result, TrainError};
 use crate::evaluate::{eval_subset, evaluate};
 use crate::language::WordCache;
@@ -30,6 +31,7 @@ use me_model::Agent;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// The seed of one purpose at one iteration.
@@ -168,21 +170,40 @@ impl RunData {
     }
 }
 
+/// How a training run starts.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Start {
+    /// A new run in an empty run folder.
+    Fresh,
+    /// The run folder's last checkpoint, with the optimiser state (`--resume`).
+    Resume,
+    /// An export folder of the run ([`RunDir::save_export`], e.g. committed from another
+    /// machine): its weights, log and progress, with a fresh optimiser (`--resume-from`).
+    FromExport(PathBuf),
+}
+
+/// Whether a run's exports leave out the language encoder: a frozen pretrained MiniLM is the
+/// published file itself, which `eval` loads in its place.
+pub fn exports_without_language(c: &RunConfig) -> bool {
+    c.model.freeze_language && c.model.size == ModelSize::Minilm
+}
+
 /// The run folder's state at the start: a fresh folder gets the config (without the
-/// machine's data directory) and the architecture; `resume` loads the last checkpoint and
-/// the optimiser state into `agent` and cuts the log back to it.
+/// machine's data directory) and the architecture; `Resume` loads the last checkpoint and
+/// the optimiser state into `agent` and cuts the log back to it; `FromExport` starts the
+/// folder from an export.
 fn open_run(
     run: &RunDir,
     setup: &Setup,
     agent: &mut Agent,
-    resume: bool,
+    start: &Start,
 ) -> Result<(ModuleOptimizer, RunState)> {
     let c = &setup.config;
     let optim: ModuleOptimizer = AdamWConfig::new()
         .with_weight_decay(c.train.weight_decay as f32)
         .init();
     let log_path = run.path("metrics.jsonl");
-    if resume {
+    if *start == Start::Resume {
         let saved = run.agent_config()?;
         if saved != setup.agent {
             return Err(TrainError::Invalid(architecture_mismatch(
@@ -207,6 +228,10 @@ fn open_run(
         )));
     }
     let _ = std::fs::remove_file(&log_path);
+    let state = match start {
+        Start::FromExport(dir) => run.adopt_export(dir, agent)?,
+        _ => RunState::default(),
+    };
     let mut saved = c.clone();
     // A run folder moves between machines: `--data-dir` or METAEXPLORE_DATA name the data.
     saved.data.dir = None;
@@ -214,7 +239,7 @@ fn open_run(
     run.write("config.toml", config_text.as_bytes())?;
     let agent_json = serde_json::to_string_pretty(&setup.agent).expect("config serialises");
     run.write("agent.json", agent_json.as_bytes())?;
-    Ok((optim, RunState::default()))
+    Ok((optim, state))
 }
 
 /// One optimiser step on iteration `it`'s batch: the workers' rollouts and gradients,
@@ -253,18 +278,18 @@ fn update(
     Ok((agent, log))
 }
 
-/// Trains per the setup's config into its run folder; `resume` continues from the folder's
-/// last checkpoint. `stop_after`: checkpoint and return after that many iterations, as if
-/// interrupted (a later `resume` continues the same schedule).
+/// Trains per the setup's config into its run folder, from `start`. `stop_after`: checkpoint
+/// and return after that many iterations, as if interrupted (a later resume continues the
+/// same schedule). Every checkpoint also refreshes the run's `export/` folder.
 pub fn train(
     setup: &Setup,
-    resume: bool,
+    start: &Start,
     stop_after: Option<usize>,
     hooks: &dyn TrainHooks,
 ) -> Result<TrainReport> {
     let c = &setup.config;
     let t = &c.train;
-    let start = Instant::now();
+    let started = Instant::now();
     // Episodes first: a config whose data is missing leaves no run folder behind.
     hooks.phase("preparing episodes");
     let data = RunData::prepare(setup)?;
@@ -272,7 +297,8 @@ pub fn train(
     device.seed(c.seed);
     let mut agent = initial_agent(setup, &device)?;
     let run = RunDir::new(&t.out)?;
-    let (mut optim, mut state) = open_run(&run, setup, &mut agent, resume)?;
+    let (mut optim, mut state) = open_run(&run, setup, &mut agent, start)?;
+    let seconds_before = state.seconds;
     let log_path = run.path("metrics.jsonl");
     let own = if c.model.freeze_language {
         WordCache::frozen()
@@ -325,7 +351,9 @@ pub fn train(
         }
         if at_checkpoint || stop_after == Some(done) {
             state.checkpoint_at(done);
+            state.seconds = seconds_before + started.elapsed().as_secs_f64();
             run.save(&agent, &optim, &state)?;
+            run.save_export(&agent, &setup.agent, &state, !exports_without_language(c))?;
         }
         if stop_after == Some(done) {
             break;
@@ -336,6 +364,6 @@ pub fn train(
         best_spl: state.best_spl,
         best_iter: state.best_iter,
         last_eval,
-        seconds: start.elapsed().as_secs_f64(),
+        seconds: started.elapsed().as_secs_f64(),
     })
 }
