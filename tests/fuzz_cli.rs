@@ -210,8 +210,7 @@ fn tiny_config(path: &Path, extra: &str) {
 fn run_files_refused_by_train_eval_and_export() {
     use me_train::checkpoint::RunDir;
     use me_train::config::RunConfig;
-    #[allow(deprecated)]
-    let dev = burn::prelude::Device::ndarray();
+    let dev = me_model::DeviceKind::Ndarray.device(false);
     let tmp = tempfile::tempdir().unwrap();
     let t = |name: &str| tmp.path().join(name);
     let (cfg, run_dir, never) = (t("tiny.toml"), t("run"), t("never"));

@@ -11,9 +11,8 @@ use me_model::lang::BertConfig;
 use serde_json::{json, Value};
 use std::collections::HashMap;
 
-#[allow(deprecated)]
 fn device() -> Device {
-    Device::ndarray()
+    me_model::DeviceKind::Ndarray.device(false)
 }
 
 /// An agent small enough that a case loads in milliseconds.
