@@ -195,9 +195,7 @@ fn predictions_refused_by_score() {
 fn tiny_config(path: &Path, extra: &str) {
     let tok = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/synth_tokenizer.json");
     let text = format!(
-        "seed = 5\n[data]\nworld = \"synth\"\n{extra}\n[data.synth]\ntrain_houses = 3\n\
-         unseen_houses = 2\ntrain_paths_per_house = 4\nval_seen_paths_per_house = 2\n\
-         val_unseen_paths_per_house = 2\ninstructions_per_path = 1\n[model]\n\
+        "seed = 5\n[data]\nworld = \"synth\"\n{extra}\n{TINY_WORLD}[model]\n\
          size = \"small\"\ntokenizer = {:?}\ncross_layers = 1\npano_layers = 1\n[train]\n\
          iters = 4\nbatch_size = 2\nmax_steps = 6\ncheckpoint_every = 2\neval_batch = 4\n\
          select_split = \"val_seen\"\n",

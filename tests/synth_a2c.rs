@@ -18,14 +18,7 @@ fn the_critic_comes_to_explain_the_returns() {
 [data]
 world = "synth"
 val_splits = ["val_seen"]
-[data.synth]
-train_houses = 3
-unseen_houses = 2
-train_paths_per_house = 4
-val_seen_paths_per_house = 2
-val_unseen_paths_per_house = 2
-instructions_per_path = 1
-[model]
+{TINY_WORLD}[model]
 size = "small"
 tokenizer = "{}"
 hidden = 32

@@ -12,14 +12,7 @@ fn tiny_config(dir: &Path, extra: &str) -> String {
 [data]
 world = "synth"
 val_splits = ["val_seen", "val_unseen"]
-[data.synth]
-train_houses = 3
-unseen_houses = 2
-train_paths_per_house = 4
-val_seen_paths_per_house = 2
-val_unseen_paths_per_house = 2
-instructions_per_path = 1
-[model]
+{TINY_WORLD}[model]
 size = "small"
 tokenizer = "{}"
 cross_layers = 1

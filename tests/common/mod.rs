@@ -5,6 +5,17 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// The `[data.synth]` table of the tests' tiny synthetic world: 3 training and 2 unseen
+/// houses, a few paths each, one instruction per path.
+pub const TINY_WORLD: &str = "[data.synth]
+train_houses = 3
+unseen_houses = 2
+train_paths_per_house = 4
+val_seen_paths_per_house = 2
+val_unseen_paths_per_house = 2
+instructions_per_path = 1
+";
+
 pub fn bin() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_meta-explore"));
     c.env_remove("METAEXPLORE_DATA");

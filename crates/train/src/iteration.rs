@@ -9,6 +9,7 @@ use crate::language::WordCache;
 use crate::log::{A2cLog, Phase, ShardLog};
 use crate::objective::{a2c_objective, dagger_objective, A2cSettings, Objective};
 use crate::replay::{replay, Grouping};
+use crate::rl::RewardKind;
 use crate::rollout::{rollout, Drive, Rollout, RolloutInputs, RolloutOptions};
 use crate::setup::{EpisodeInfo, Setup};
 use crate::trainer::derived_seed;
@@ -71,7 +72,7 @@ pub fn iteration(
     };
     let mut rng = ChaCha8Rng::seed_from_u64(worker_seed(c.seed, "rollout", it, shard.worker));
     let phase = Phase::at(it, &c.train);
-    let (objective, rolled, a2c) = match phase {
+    let (mut objective, rolled, a2c) = match phase {
         Phase::Dagger => {
             let (o, r) = run.dagger(it, &mut rng)?;
             (o, r, None)
@@ -88,7 +89,8 @@ pub fn iteration(
         train_sr: rolled
             .last()
             .map_or(0.0, |r| success_rate(shard.eps, &r.final_distance)),
-        loss: objective.parts.clone(),
+        // The objective leaves with its total; its terms live on in the log.
+        loss: std::mem::take(&mut objective.parts),
         episodes: rolled.iter().map(|r| r.records.len()).sum(),
         moves: rolled
             .iter()
@@ -223,7 +225,10 @@ impl ShardRun<'_> {
             rolled.push(self.rollout(Drive::Teacher { detour: t.detour }, rng)?);
         }
         let rules: Vec<_> = self.shard.eps.iter().map(|e| e.rule).collect();
-        let ndtw = self.prefix_ndtw(&rolled[0]);
+        let ndtw = match t.a2c_reward {
+            RewardKind::Fidelity => self.prefix_ndtw(&rolled[0]),
+            RewardKind::Progress => Vec::new(),
+        };
         let settings = A2cSettings {
             gamma: t.gamma,
             entropy: t.entropy,

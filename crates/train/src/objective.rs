@@ -215,7 +215,7 @@ pub struct A2cSettings<'a> {
     pub reward: RewardKind,
     pub rules: &'a [SuccessRule],
     /// Per episode, the nDTW of every prefix of its walked path ([`Rollout::paths`]) against
-    /// the ground truth (the `fidelity` reward).
+    /// the ground truth; read by the `fidelity` reward only (empty for `progress`).
     pub ndtw: &'a [Vec<f64>],
     pub weights: &'a LossWeights,
 }
@@ -255,7 +255,8 @@ fn episode_signal(
         }
         RewardKind::Fidelity => {
             let nd = &s.ndtw[i];
-            let ndtw_at = |m: usize| nd.get(m).or(nd.last()).copied().unwrap_or(0.0);
+            let last = nd.last().copied().unwrap_or(0.0);
+            let ndtw_at = |m: usize| nd.get(m).copied().unwrap_or(last);
             let at: Vec<Standing> = seq
                 .iter()
                 .zip(&distances)
@@ -266,7 +267,7 @@ fn episode_signal(
                 .collect();
             let end = Standing {
                 distance: r.final_distance[i],
-                ndtw: ndtw_at(usize::MAX),
+                ndtw: last,
             };
             let (parts, cut) = fidelity_rewards(&at, &stops, end, |d| rule.succeeds(d));
             for p in &parts {
