@@ -2,8 +2,10 @@
 """Build the word-level tokenizer of the synthetic demo (configs/synth_tokenizer.json) from
 the instructions of synthetic worlds written by `meta-explore data synth --out DIR`.
 Run once; the output is committed so that runs are deterministic.
+With --soon it reads the SOON instructions (soon/SOON_*.json, their `full` text) instead:
+configs/synth_soon_tokenizer.json.
 
-usage: make_synth_vocab.py OUT.json DIR [DIR ...]
+usage: make_synth_vocab.py [--soon] OUT.json DIR [DIR ...]
 needs: tokenizers
 """
 import glob
@@ -17,9 +19,18 @@ from tokenizers.trainers import WordLevelTrainer
 
 
 def main():
-    out, dirs = sys.argv[1], sys.argv[2:]
+    args = sys.argv[1:]
+    soon = args[:1] == ["--soon"]
+    if soon:
+        args = args[1:]
+    out, dirs = args[0], args[1:]
     texts = []
     for d in dirs:
+        if soon:
+            for f in sorted(glob.glob(os.path.join(d, "soon", "SOON_*.json"))):
+                for item in json.load(open(f)):
+                    texts.extend(i["full"] for i in item["instructions"])
+            continue
         for f in sorted(glob.glob(os.path.join(d, "r2r", "R2R_*.json"))):
             for item in json.load(open(f)):
                 texts.extend(item["instructions"])

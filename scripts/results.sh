@@ -20,6 +20,15 @@ mkdir -p "$OUT"
     --checkpoint checkpoints/published/reverie/agent.safetensors \
     --split val_seen,val_unseen --exploit all --out "$OUT/reverie"
 
+# The word-match agents (docs/RESULTS.md "REVERIE: grounding that reads the words" and
+# "Blindness" item 9).
+"$BIN" eval --config configs/reverie_match.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/reverie_match/agent.safetensors \
+    --split val_seen,val_unseen --exploit all --out "$OUT/reverie_match"
+"$BIN" eval --config configs/r2r_match_dagger.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/r2r_match/agent.safetensors \
+    --split val_unseen --exploit none --blind --out "$OUT/blind/r2r_match"
+
 # The blindness check (docs/RESULTS.md "Blindness"): every view feature zeroed.
 for policy in none spectral; do
     "$BIN" eval --config configs/r2r_dagger.toml --data-dir "$DATA" \

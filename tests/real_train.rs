@@ -195,6 +195,40 @@ fn the_published_reverie_checkpoint_reproduces_its_numbers() {
     );
 }
 
+/// The word-match agents (`data.word_match`, docs/RESULTS.md "Blindness" item 9 and "REVERIE:
+/// grounding that reads the words"), measured with `eval --limit` when they were published.
+#[test]
+fn the_published_r2r_match_checkpoint_reproduces_its_numbers() {
+    published_reproduces(
+        "configs/r2r_match_dagger.toml",
+        "checkpoints/published/r2r_match/agent.safetensors",
+        48,
+        &[
+            ("sr", 29.166666666666668),
+            ("spl", 21.546005325293425),
+            ("tl", 18.65315143001133),
+            ("ne", 7.362363733702822),
+            ("osr", 50.0),
+        ],
+    );
+}
+
+#[test]
+fn the_published_reverie_match_checkpoint_reproduces_its_numbers() {
+    published_reproduces(
+        "configs/reverie_match.toml",
+        "checkpoints/published/reverie_match/agent.safetensors",
+        96,
+        &[
+            ("sr", 25.0),
+            ("spl", 21.799642948109728),
+            ("rgs", 16.666666666666664),
+            ("rgspl", 15.08637941107224),
+            ("tl", 14.850256086247308),
+        ],
+    );
+}
+
 /// `eval --exploit spectral` of a committed checkpoint on `limit` val_unseen episodes gives
 /// the metrics measured when it was published (docs/RESULTS.md).
 fn published_reproduces(config: &str, checkpoint: &str, limit: usize, want: &[(&str, f64)]) {

@@ -28,3 +28,29 @@ fn synthetic_instructions_have_no_unknown_words() {
         }
     }
 }
+
+/// The same for the synthetic SOON task and its tokenizer (configs/soon_demo.toml).
+#[test]
+fn synthetic_soon_instructions_have_no_unknown_words() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/synth_soon_tokenizer.json"
+    );
+    let tok = InstructionTokenizer::from_file(std::path::Path::new(path), 80).unwrap();
+    for seed in [7, 11] {
+        let world = SynthWorld::generate(&SynthConfig {
+            seed,
+            ..Default::default()
+        });
+        for split in world.soon.keys() {
+            for e in world.soon_episodes(split).unwrap() {
+                let ids = tok.encode(&e.instruction).unwrap();
+                assert!(
+                    !ids.contains(&1),
+                    "seed {seed} {split}: {:?}",
+                    e.instruction
+                );
+            }
+        }
+    }
+}

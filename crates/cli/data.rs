@@ -21,7 +21,7 @@ pub enum DataCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Write the synthetic world in the real on-disk formats (connectivity/, r2r/,
+    /// Write the synthetic world in the real on-disk formats (connectivity/, r2r/, soon/,
     /// reverie/BBox/, matterport/), readable with --data-dir.
     Synth {
         #[arg(long, value_name = "DIR")]
@@ -119,12 +119,21 @@ pub fn run(cmd: DataCommand) -> Result<ExitCode> {
                 .iter()
                 .map(|(k, v)| format!("{k} {}", v.len()))
                 .collect();
+            let soon: Vec<String> = world
+                .soon
+                .iter()
+                .map(|(k, v)| {
+                    let n: usize = v.iter().map(|p| p.instructions.len()).sum();
+                    format!("{k} {n}")
+                })
+                .collect();
             println!(
-                "wrote {} houses ({} viewpoints) to {}; instructions: {}",
+                "wrote {} houses ({} viewpoints) to {}; R2R instructions: {}; SOON instructions: {}",
                 world.houses.len(),
                 world.world.graphs.values().map(|g| g.len()).sum::<usize>(),
                 out.display(),
-                counts.join(", ")
+                counts.join(", "),
+                soon.join(", ")
             );
             Ok(ExitCode::SUCCESS)
         }

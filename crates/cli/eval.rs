@@ -118,7 +118,7 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
             }
         }
     }
-    let mut md = eval_table(&all, setup.dataset == me_env::Dataset::Reverie);
+    let mut md = eval_table(&all, setup.dataset);
     if a.blind {
         let drops = blindness(&all);
         md.push_str("\nBlindness check (real features minus zeroed ones):\n");
@@ -212,7 +212,7 @@ impl EvalRun<'_> {
         let entry = json!({
             "split": self.split, "exploit": name, "episodes": eps.len(),
             "features": if self.blind { "zeros" } else { "real" },
-            "seconds": secs, "metrics": metrics,
+            "seconds": secs, "metrics": metrics, "chance_grounding": r.chance_grounding,
             "checkpoint": self.checkpoint.display().to_string(),
         });
         write_atomic(
@@ -276,12 +276,13 @@ fn blindness_table(drops: &[Value]) -> String {
     )
 }
 
-/// Table 3's layout: one row per policy, the metric columns of each split side by side.
-fn eval_table(all: &[Value], reverie: bool) -> String {
-    let cols: &[&str] = if reverie {
-        &["sr", "spl", "rgs", "rgspl", "osr", "tl"]
-    } else {
-        &["sr", "spl", "osr", "tl", "ne"]
+/// Table 3's layout (Table 4's for SOON): one row per policy, the metric columns of each split
+/// side by side; with grounding, the chance level of a random object at the same stops.
+fn eval_table(all: &[Value], dataset: me_env::Dataset) -> String {
+    let cols: &[&str] = match dataset {
+        me_env::Dataset::Reverie => &["sr", "spl", "rgs", "rgspl", "chance", "osr", "tl"],
+        me_env::Dataset::Soon => &["sr", "spl", "osr", "fsr", "fspl", "chance"],
+        me_env::Dataset::R2r => &["sr", "spl", "osr", "tl", "ne"],
     };
     let mut splits: Vec<&str> = Vec::new();
     let mut policies: Vec<&str> = Vec::new();
@@ -297,7 +298,11 @@ fn eval_table(all: &[Value], reverie: bool) -> String {
     }
     let mut header = vec!["exploit".to_string()];
     for s in &splits {
-        header.extend(cols.iter().map(|c| format!("{s} {}", c.to_uppercase())));
+        header.extend(cols.iter().map(|&c| match (c, dataset) {
+            ("chance", me_env::Dataset::Soon) => format!("{s} FSR@random"),
+            ("chance", _) => format!("{s} RGS@random"),
+            _ => format!("{s} {}", c.to_uppercase()),
+        }));
     }
     header.push("episodes/s".into());
     let rows: Vec<Vec<String>> = policies
@@ -308,10 +313,11 @@ fn eval_table(all: &[Value], reverie: bool) -> String {
             for s in &splits {
                 let e = all.iter().find(|e| e["split"] == *s && e["exploit"] == *p);
                 for c in cols {
-                    row.push(
-                        e.and_then(|e| e["metrics"][c].as_f64())
-                            .map_or("-".into(), table::num),
-                    );
+                    let v = match *c {
+                        "chance" => e.and_then(|e| e["chance_grounding"].as_f64()),
+                        _ => e.and_then(|e| e["metrics"][c].as_f64()),
+                    };
+                    row.push(v.map_or("-".into(), table::num));
                 }
                 if let Some(e) = e {
                     n += e["episodes"].as_f64().unwrap_or(0.0);

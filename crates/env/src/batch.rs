@@ -4,7 +4,7 @@
 //! visible objects. Moves follow graph edges only; a move turns the agent toward the target,
 //! as the simulator does when it moves to a navigable location.
 
-use crate::episode::Episode;
+use crate::episode::{Episode, Target};
 use crate::error::{EnvError, Result};
 use crate::features::FeatureSource;
 use crate::geometry::{heading_of, sub};
@@ -43,6 +43,15 @@ pub struct Observation {
     pub done: bool,
 }
 
+/// The object an agent names as its target where it stops: REVERIE scores its id (RGS), SOON
+/// the direction of its box (FSR: DUET's `pred_obj_direction`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedObject {
+    pub id: String,
+    /// (heading, elevation) in radians of its box nearest a view centre, seen from the stop.
+    pub direction: [f64; 2],
+}
+
 #[derive(Debug, Clone)]
 struct AgentState {
     graph: Arc<NavGraph>,
@@ -51,8 +60,8 @@ struct AgentState {
     elevation: f64,
     trajectory: Vec<(String, f64, f64)>,
     done: bool,
-    /// The object the agent names as the target (REVERIE's `pred_objid`).
-    object: Option<String>,
+    /// The object the agent names as the target (REVERIE's `pred_objid`, SOON's direction).
+    object: Option<NamedObject>,
 }
 
 pub struct BatchEnv {
@@ -149,7 +158,7 @@ impl BatchEnv {
             heading: s.heading,
             elevation: s.elevation,
             candidates: s.graph.candidates(s.node, s.heading),
-            features: self.features.view_features(&e.scan, vp)?,
+            features: self.features.view_features(&e.scan, vp, &e.instruction)?,
             objects: self.world.annotations.objects(&e.scan, vp).to_vec(),
             steps: s.trajectory.len() - 1,
             done: s.done,
@@ -192,8 +201,9 @@ impl BatchEnv {
         Ok(())
     }
 
-    /// Names the object episode `i` predicts as its target (scored by RGS / RGSPL).
-    pub fn set_object(&mut self, i: usize, object: Option<String>) {
+    /// Names the object episode `i` predicts as its target (scored by RGS / RGSPL, or for
+    /// SOON by FSR / FSPL through its direction).
+    pub fn set_object(&mut self, i: usize, object: Option<NamedObject>) {
         if let Some(s) = self.states.get_mut(i) {
             s.object = object;
         }
@@ -209,17 +219,25 @@ impl BatchEnv {
             .collect()
     }
 
-    /// Leaderboard-format predictions of the trajectories so far.
+    /// Leaderboard-format predictions of the trajectories so far; SOON episodes carry the
+    /// named object's direction as `obj_heading` / `obj_elevation`.
     pub fn predictions(&self) -> Vec<Prediction> {
         self.states
             .iter()
             .zip(&self.episodes)
-            .map(|(s, e)| Prediction {
-                instr_id: e.instr_id.clone(),
-                trajectory: s.trajectory.clone(),
-                pred_obj_id: s.object.clone().map(serde_json::Value::String),
-                obj_heading: None,
-                obj_elevation: None,
+            .map(|(s, e)| {
+                let soon = matches!(e.target, Target::SoonBoxes(_));
+                let direction = s.object.as_ref().filter(|_| soon).map(|o| o.direction);
+                Prediction {
+                    instr_id: e.instr_id.clone(),
+                    trajectory: s.trajectory.clone(),
+                    pred_obj_id: s
+                        .object
+                        .as_ref()
+                        .map(|o| serde_json::Value::String(o.id.clone())),
+                    obj_heading: direction.map(|d| d[0]),
+                    obj_elevation: direction.map(|d| d[1]),
+                }
             })
             .collect()
     }

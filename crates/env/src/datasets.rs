@@ -43,7 +43,16 @@ impl DataDir {
         match dataset {
             Dataset::R2r => self.root.join(format!("r2r/R2R_{split}.json")),
             Dataset::Reverie => self.root.join(format!("reverie/REVERIE_{split}.json")),
-            Dataset::Soon => self.root.join(format!("soon/SOON_{split}.json")),
+            // DUET ships JSON Lines (`{split}_enc.jsonl`); either form under this name.
+            Dataset::Soon => {
+                let json = self.root.join(format!("soon/SOON_{split}.json"));
+                let lines = json.with_extension("jsonl");
+                if !json.exists() && lines.exists() {
+                    lines
+                } else {
+                    json
+                }
+            }
         }
     }
     pub fn bbox_dir(&self) -> PathBuf {
@@ -295,7 +304,7 @@ fn to_box(b: &RawSoonBox) -> SoonBox {
 }
 
 /// SOON in DUET's preprocessed form: the goals are the viewpoints that carry a target box;
-/// success is within 3 m of the nearest one.
+/// success follows [`SuccessRule::Soon`].
 pub fn load_soon(path: &Path) -> Result<Vec<Episode>> {
     let records: Vec<SoonRecord> = read_json_records(path, |v| str_field(v, "path_id"))?;
     let mut out = Vec::new();
@@ -337,7 +346,7 @@ pub fn load_soon(path: &Path) -> Result<Vec<Episode>> {
                 instruction: text,
                 goals: goals.clone(),
                 target: Target::SoonBoxes(boxes.clone()),
-                rule: SuccessRule::Radius,
+                rule: SuccessRule::Soon,
                 distance: None,
             });
         }

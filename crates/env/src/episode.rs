@@ -59,10 +59,14 @@ pub enum Target {
 /// How success is decided.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SuccessRule {
-    /// Stop within [`SUCCESS_RADIUS`] metres (geodesic) of the nearest goal (R2R, SOON).
+    /// Stop within [`SUCCESS_RADIUS`] metres (geodesic) of the nearest goal (R2R).
     Radius,
     /// Stop at one of the goal viewpoints (REVERIE: where the target is visible).
     AtGoal,
+    /// SOON's rule (the official `r2r_src/eval.py`, DUET's `soon/env.py`): the goal is the stop
+    /// viewpoint when it carries a target box, else the reference path's end; success is a
+    /// stop within [`SUCCESS_RADIUS`] metres of it, and SPL's shortest length runs to it.
+    Soon,
 }
 
 impl SuccessRule {
@@ -70,7 +74,7 @@ impl SuccessRule {
     /// decides it (`AtGoal`: standing on a goal, distance 0).
     pub fn succeeds(self, d: f64) -> bool {
         match self {
-            SuccessRule::Radius => d < SUCCESS_RADIUS,
+            SuccessRule::Radius | SuccessRule::Soon => d < SUCCESS_RADIUS,
             SuccessRule::AtGoal => d <= 1e-9,
         }
     }

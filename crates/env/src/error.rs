@@ -105,6 +105,46 @@ pub fn read_json(path: &Path) -> Result<serde_json::Value> {
     }
 }
 
+/// JSON Lines records (DUET's SOON files): one object per non-empty line; an error names the
+/// line, the record's id and the field.
+fn read_json_lines<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    id_of: impl Fn(&serde_json::Value) -> Option<String>,
+) -> Result<Vec<T>> {
+    let text =
+        String::from_utf8(read_file(path)?).map_err(|_| EnvError::data(path, "not UTF-8"))?;
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            let item: serde_json::Value = serde_json::from_str(l).map_err(|e| {
+                EnvError::data(path, e.to_string()).record(format!("line {}", i + 1))
+            })?;
+            let name = match id_of(&item) {
+                Some(id) => format!("line {} ({id})", i + 1),
+                None => format!("line {}", i + 1),
+            };
+            record_at(path, name, item)
+        })
+        .collect()
+}
+
+/// One record of a file, its error naming the file, the record and the field.
+fn record_at<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    name: String,
+    item: serde_json::Value,
+) -> Result<T> {
+    from_value_at(item).map_err(|(field, msg)| {
+        let err = EnvError::data(path, msg).record(name);
+        if field == "." {
+            err
+        } else {
+            err.field(field)
+        }
+    })
+}
+
 /// Deserialises a value, reporting the path of the offending field (`pose[3]`,
 /// `instructions[0]`) on failure.
 pub fn from_value_at<T: serde::de::DeserializeOwned>(
@@ -127,6 +167,9 @@ pub fn read_json_records<T: serde::de::DeserializeOwned>(
     path: &Path,
     id_of: impl Fn(&serde_json::Value) -> Option<String>,
 ) -> Result<Vec<T>> {
+    if path.extension().is_some_and(|e| e == "jsonl") {
+        return read_json_lines(path, id_of);
+    }
     let bytes = read_file(path)?;
     if let Ok(v) = serde_json::from_slice::<Vec<T>>(&bytes) {
         return Ok(v);
@@ -144,14 +187,7 @@ pub fn read_json_records<T: serde::de::DeserializeOwned>(
                 Some(id) => format!("#{i} ({id})"),
                 None => format!("#{i}"),
             };
-            from_value_at(item).map_err(|(field, msg)| {
-                let err = EnvError::data(path, msg).record(name);
-                if field == "." {
-                    err
-                } else {
-                    err.field(field)
-                }
-            })
+            record_at(path, name, item)
         })
         .collect()
 }

@@ -7,7 +7,8 @@
 //!   category `k` in view `v`, divided by 4 and clamped to 1 (so both halves share a scale).
 //!   Objects of category 0 (unmapped names) are left out.
 //! - `objects_named`: `objects` plus each view's mean object-name embedding
-//!   ([`crate::names`]).
+//!   ([`crate::names`]), optionally followed by the instruction-object match channels of
+//!   [`crate::word_match`].
 //! - `file`: a safetensors file with one float32 tensor `[36, D]` per `"{scan}_{viewpoint}"`
 //!   (`scripts/convert_h5_features.py` writes it from DUET-style HDF5 features). The file is
 //!   memory-mapped; a lookup copies one viewpoint.
@@ -17,6 +18,7 @@ use crate::error::{EnvError, Result};
 use crate::geometry::{IMAGE_HEIGHT, IMAGE_WIDTH, VIEWS};
 use crate::names::NameEmbeddings;
 use crate::objects::{Annotations, ObjectAnnot};
+use crate::word_match::{match_channels, WORD_MATCH_DIM};
 use safetensors::{Dtype, SafeTensors};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -142,7 +144,13 @@ impl FeatureFile {
 #[derive(Debug, Clone)]
 pub enum FeatureSource {
     Objects(Arc<Annotations>),
-    NamedObjects(Arc<Annotations>, Arc<NameEmbeddings>),
+    NamedObjects {
+        annotations: Arc<Annotations>,
+        names: Arc<NameEmbeddings>,
+        /// Instruction-word embeddings: with them each view also gets the
+        /// [`crate::word_match`] channels for the episode's instruction (`data.word_match`).
+        words: Option<Arc<NameEmbeddings>>,
+    },
     File(Arc<FeatureFile>),
     /// Zeros of width `D` everywhere: the blindness check (`eval --blind`) cuts the visual
     /// pathway without changing the network.
@@ -154,17 +162,36 @@ impl FeatureSource {
     pub fn dim(&self) -> usize {
         match self {
             FeatureSource::Objects(_) => OBJECT_FEATURE_DIM,
-            FeatureSource::NamedObjects(_, e) => OBJECT_FEATURE_DIM + e.dim(),
+            FeatureSource::NamedObjects { names, words, .. } => {
+                OBJECT_FEATURE_DIM + names.dim() + words.as_ref().map_or(0, |_| WORD_MATCH_DIM)
+            }
             FeatureSource::File(f) => f.dim(),
             FeatureSource::Zeros(d) => *d,
         }
     }
 
-    /// `[36, D]` row-major features of a viewpoint.
-    pub fn view_features(&self, scan: &str, vp: &str) -> Result<Vec<f32>> {
+    /// `[36, D]` row-major features of a viewpoint, seen by an agent following `instruction`
+    /// (only the word-match channels read it).
+    pub fn view_features(&self, scan: &str, vp: &str, instruction: &str) -> Result<Vec<f32>> {
         match self {
             FeatureSource::Objects(a) => Ok(object_view_features(a.objects(scan, vp))),
-            FeatureSource::NamedObjects(a, e) => Ok(e.view_features(a.objects(scan, vp))),
+            FeatureSource::NamedObjects {
+                annotations,
+                names,
+                words,
+            } => {
+                let objects = annotations.objects(scan, vp);
+                let base = names.view_features(objects);
+                let Some(words) = words else { return Ok(base) };
+                let m = match_channels(instruction, objects, names, words);
+                let w = base.len() / VIEWS;
+                let mut out = Vec::with_capacity(VIEWS * (w + WORD_MATCH_DIM));
+                for v in 0..VIEWS {
+                    out.extend_from_slice(&base[v * w..(v + 1) * w]);
+                    out.extend_from_slice(&m[v * WORD_MATCH_DIM..(v + 1) * WORD_MATCH_DIM]);
+                }
+                Ok(out)
+            }
             FeatureSource::File(f) => f.get(scan, vp),
             FeatureSource::Zeros(d) => Ok(vec![0.0; VIEWS * d]),
         }

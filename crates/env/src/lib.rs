@@ -3,7 +3,7 @@
 //! Matterport3D navigation graphs ([`graph`], [`paths`]) in the simulator's conventions
 //! ([`geometry`]), R2R / REVERIE / SOON episodes ([`datasets`]), REVERIE object annotations
 //! ([`objects`], [`categories`]), dense objects from `objpos.json` ([`scene_objects`]),
-//! per-view features ([`features`]), a batched environment
+//! per-view features ([`features`]) with instruction-object match channels ([`word_match`]), a batched environment
 //! ([`batch`]), the built-in synthetic world ([`synth`]), the standard metrics ([`metrics`],
 //! [`score`]), data validation ([`check`]), learning-free baselines ([`baselines`]) and small
 //! hand-checkable graphs for tests ([`fixtures`]).
@@ -28,6 +28,7 @@ pub mod scene_objects;
 pub mod score;
 pub mod source;
 pub mod synth;
+pub mod word_match;
 pub mod world;
 
 pub use datasets::DataDir;

@@ -76,16 +76,27 @@ fn json_id(v: &serde_json::Value) -> String {
     }
 }
 
-/// True when (heading, elevation) lies inside a SOON box (headings compared relative to the
-/// box centre, so boxes across heading 0 work).
+/// True when (heading, elevation) lies strictly inside a SOON box: the quadrilateral of its
+/// corners (left-top, right-top, right-bottom, left-bottom) in (heading, elevation), as the
+/// official evaluation's `Polygon.contains` decides it (a point on the edge is outside).
+/// Headings are compared relative to the box centre, so a box across heading 0 works, where
+/// the official code (its own TODO says so) would miss it.
 pub fn inside_soon_box(b: &SoonBox, heading: f64, elevation: f64) -> bool {
-    let rel = |h: f64| wrap_pi(h - b.center[0]);
-    let left = rel(b.left_top[0]).min(rel(b.left_bottom[0]));
-    let right = rel(b.right_top[0]).max(rel(b.right_bottom[0]));
-    let bottom = b.left_bottom[1].min(b.right_bottom[1]);
-    let top = b.left_top[1].max(b.right_top[1]);
-    let h = rel(heading);
-    (left..=right).contains(&h) && (bottom..=top).contains(&elevation)
+    let at = |p: [f64; 2]| [wrap_pi(p[0] - b.center[0]), p[1]];
+    let quad = [
+        at(b.left_top),
+        at(b.right_top),
+        at(b.right_bottom),
+        at(b.left_bottom),
+    ];
+    let p = [wrap_pi(heading - b.center[0]), elevation];
+    let sides: Vec<f64> = (0..4)
+        .map(|i| {
+            let (a, c) = (quad[i], quad[(i + 1) % 4]);
+            (c[0] - a[0]) * (p[1] - a[1]) - (c[1] - a[1]) * (p[0] - a[0])
+        })
+        .collect();
+    sides.iter().all(|&s| s > 0.0) || sides.iter().all(|&s| s < 0.0)
 }
 
 /// Scores one prediction. Fails when the episode has no goal (a test split), when a
@@ -144,17 +155,34 @@ pub fn score_episode(world: &World, ep: &Episode, pred: &Prediction) -> Result<E
         .map(|v| g.require(v))
         .collect::<Result<_>>()?;
     let last = *path.last().unwrap();
-    let ne = nav_error(g, &path, &goals);
-    let oe = oracle_error(g, &path, &goals);
+    let end = *reference.last().unwrap();
+    let (ne, oe, shortest) = match ep.rule {
+        SuccessRule::Soon => {
+            let goal_of = |n: usize| if goals.contains(&n) { n } else { end };
+            let oe = path
+                .iter()
+                .map(|&n| g.dist(n, goal_of(n)))
+                .fold(f64::INFINITY, f64::min);
+            (
+                g.dist(last, goal_of(last)),
+                oe,
+                g.dist(reference[0], goal_of(last)),
+            )
+        }
+        SuccessRule::Radius | SuccessRule::AtGoal => (
+            nav_error(g, &path, &goals),
+            oracle_error(g, &path, &goals),
+            g.dist(reference[0], end),
+        ),
+    };
     let (success, oracle_success) = match ep.rule {
-        SuccessRule::Radius => (ep.rule.succeeds(ne), ep.rule.succeeds(oe)),
+        SuccessRule::Radius | SuccessRule::Soon => (ep.rule.succeeds(ne), ep.rule.succeeds(oe)),
         SuccessRule::AtGoal => (
             goals.contains(&last),
             path.iter().any(|p| goals.contains(p)),
         ),
     };
     let tl = trajectory_length(g, &path);
-    let shortest = g.dist(reference[0], *reference.last().unwrap());
     let spl_v = spl(success, shortest, tl);
     let nd = ndtw(g, &path, &reference, SUCCESS_RADIUS);
     let (mut rgs, mut rgspl, mut fsr, mut fspl) = (None, None, None, None);

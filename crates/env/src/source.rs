@@ -66,6 +66,18 @@ impl Loaded {
         }
     }
 
+    /// The names of the splits of `dataset` this source holds.
+    pub fn splits(&self, dataset: Dataset) -> Vec<String> {
+        match &self.source {
+            Source::Dir(d) => d.available(dataset).into_iter().map(String::from).collect(),
+            Source::Synth(s) => match dataset {
+                Dataset::R2r => s.splits.keys().cloned().collect(),
+                Dataset::Soon => s.soon.keys().cloned().collect(),
+                Dataset::Reverie => Vec::new(),
+            },
+        }
+    }
+
     /// The episodes of a split.
     pub fn episodes(&self, dataset: Dataset, split: &str) -> Result<Vec<Episode>> {
         match &self.source {
@@ -81,13 +93,18 @@ impl Loaded {
                 self.world.episodes(d, dataset, split)
             }
             Source::Synth(s) => {
-                if dataset != Dataset::R2r {
-                    return Err(EnvError::Invalid(format!(
-                        "the synthetic world has R2R-style episodes only, not {}; pass --data-dir",
-                        dataset.name()
-                    )));
-                }
-                s.episodes(split).map(<[Episode]>::to_vec).ok_or_else(|| {
+                let eps = match dataset {
+                    Dataset::R2r => s.episodes(split).map(<[Episode]>::to_vec),
+                    Dataset::Soon => s.soon_episodes(split),
+                    Dataset::Reverie => {
+                        return Err(EnvError::Invalid(format!(
+                            "the synthetic world has R2R-style and SOON episodes, not {}; pass \
+                             --data-dir",
+                            dataset.name()
+                        )))
+                    }
+                };
+                eps.ok_or_else(|| {
                     EnvError::Invalid(format!(
                         "the synthetic world has splits {}, not {split}",
                         s.splits.keys().cloned().collect::<Vec<_>>().join(", ")

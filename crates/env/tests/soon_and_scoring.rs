@@ -81,7 +81,7 @@ fn soon_keyed_and_list_forms_load_the_same_goals() {
     assert_eq!(a[0].dataset, Dataset::Soon);
     assert_eq!(a[0].goals, vec!["n3".to_string(), "n4".to_string()]);
     assert_eq!(a[0].goals, b[0].goals);
-    assert_eq!(a[0].rule, SuccessRule::Radius);
+    assert_eq!(a[0].rule, SuccessRule::Soon);
     assert!(matches!(&a[0].target, Target::SoonBoxes(m) if m.len() == 2));
 
     // A list entry without image_id names the file, record and field.
@@ -217,4 +217,65 @@ fn split_summary_is_the_mean_in_percent() {
     assert!((summary.spl - 50.0).abs() < 1e-9);
     assert!((summary.tl - (8.0 + 5.0) / 2.0).abs() < 1e-9);
     assert!((summary.ne - (0.0 + 9.0) / 2.0).abs() < 1e-9);
+}
+
+/// SOON's goal is the stop viewpoint when it carries a box, else the reference path's end
+/// (official `eval.py`): a stop 2 m from a boxed viewpoint fails when it is 6 m from the end,
+/// and SPL's shortest length runs to the boxed viewpoint the agent stopped at.
+#[test]
+fn soon_success_follows_the_official_goal_rule() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write(
+        &dir,
+        "soon.json",
+        json!([{
+            "path_id": "2-1", "scan": "line", "path": ["n0", "n1", "n2", "n3", "n4"],
+            "instructions": [{"full": "find the lamp", "attr": "a lamp", "relation": "",
+                              "region": "", "nb_region": ""}],
+            "bboxes": [{"image_id": "n2", "target": soon_box(0.5), "pseudo_label": null},
+                       {"image_id": "n4", "target": soon_box(0.5)}],
+        }]),
+    );
+    let w = world();
+    let ep = &load_soon(&file).unwrap()[0];
+    assert_eq!(ep.instr_id, "2-1_0");
+    // At n1: no box there, so the goal is n4, 6 m away (the nearest box, n2, is 2 m away).
+    let s = score_episode(&w, ep, &pred("2-1_0", &["n0", "n1"], None)).unwrap();
+    assert!((s.nav_error - 6.0).abs() < 1e-12 && !s.success);
+    assert!((s.oracle_error - 6.0).abs() < 1e-12 && !s.oracle_success);
+    // At n2 by the spur: TL = 2 + 3 + 3 + 2 = 10, shortest to n2 = 4 -> SPL = FSPL = 0.4.
+    let via = ["n0", "n1", "n5", "n1", "n2"];
+    let s = score_episode(&w, ep, &pred("2-1_0", &via, Some((0.5, 0.0)))).unwrap();
+    assert!(s.success && s.nav_error == 0.0 && s.fsr == Some(true));
+    assert!((s.spl - 0.4).abs() < 1e-12 && (s.fspl.unwrap() - 0.4).abs() < 1e-12);
+    // On the box's edge is outside, as with the official Polygon.contains.
+    let s = score_episode(&w, ep, &pred("2-1_0", &via, Some((0.65, 0.0)))).unwrap();
+    assert_eq!(s.fsr, Some(false));
+}
+
+/// DUET's JSON Lines form loads like the array, and a bad line is named.
+#[test]
+fn soon_json_lines_load_and_name_the_bad_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = |id: &str| {
+        json!({"path_id": id, "scan": "line", "path": ["n0", "n1"],
+               "instructions": [{"full": "find the lamp"}],
+               "bboxes": [{"image_id": "n1", "target": soon_box(0.5)}]})
+        .to_string()
+    };
+    let p = dir.path().join("SOON_train.jsonl");
+    std::fs::write(&p, format!("{}\n\n{}\n", rec("1-1"), rec("2-1"))).unwrap();
+    let eps = load_soon(&p).unwrap();
+    assert_eq!(eps.len(), 2);
+    assert_eq!(eps[1].instr_id, "2-1_0");
+    std::fs::write(
+        &p,
+        format!("{}\n{{\"path_id\": \"3-1\", \"scan\": 4}}\n", rec("1-1")),
+    )
+    .unwrap();
+    let msg = load_soon(&p).unwrap_err().to_string();
+    assert!(
+        msg.contains("line 2") && msg.contains("3-1") && msg.contains("scan"),
+        "{msg}"
+    );
 }

@@ -48,6 +48,9 @@ pub struct AgentConfig {
     /// and geometry only).
     #[config(default = "None")]
     pub object_name_dim: Option<usize>,
+    /// Width `M` of the per-object instruction match the grounding head reads (`None`: none).
+    #[config(default = "None")]
+    pub object_match_dim: Option<usize>,
     /// LayerNorm on the projected view features ([`PanoEncoderConfig::view_norm`]); `None` =
     /// off (an `Option` so weights files written before the field existed still load).
     #[config(default = "None")]
@@ -101,6 +104,9 @@ impl AgentConfig {
         in_range("max_steps", self.max_steps, MAX_ROWS)?;
         if let Some(e) = self.object_name_dim {
             in_range("object_name_dim", e, MAX_WIDTH)?;
+        }
+        if let Some(m) = self.object_match_dim {
+            in_range("object_match_dim", m, MAX_WIDTH)?;
         }
         for (name, n) in [
             ("pano_layers", self.pano_layers),
@@ -157,6 +163,7 @@ impl AgentConfig {
             },
             grounding: GroundingConfig::new(d)
                 .with_name_dim(self.object_name_dim)
+                .with_match_dim(self.object_match_dim)
                 .init(device),
         }
     }
@@ -188,6 +195,8 @@ pub struct ObjectTokens {
     pub mask: Tensor<2, Bool>,
     /// `[B, O, E]` object-name embeddings (with [`AgentConfig::object_name_dim`]).
     pub names: Option<Tensor<3>>,
+    /// `[B, O, M]` per-object instruction match (with [`AgentConfig::object_match_dim`]).
+    pub matches: Option<Tensor<3>>,
 }
 
 /// One navigation step's inputs; the language is encoded once per episode.
@@ -351,7 +360,7 @@ impl Agent {
                 .sum_dim(1)
                 .reshape([b, d]);
             self.grounding
-                .forward(state, o.categories, o.geometry, o.names, o.mask)
+                .forward(state, o.categories, o.geometry, o.names, o.matches, o.mask)
         });
         StepOutput {
             logits: self.explore.forward(h.clone(), x.allowed),

@@ -83,6 +83,7 @@ pub fn step_input(
             geometry: Tensor::random([b, o, OBJECT_GEOMETRY_DIM], normal, device),
             mask: Tensor::from_data(TensorData::new(mask, [b, o]), device),
             names: None,
+            matches: None,
         }
     });
     StepInput {

@@ -101,6 +101,9 @@ pub struct GroundingHead {
     /// Name embedding -> token, and -> a key matched against the node state.
     pub name: Option<Linear>,
     pub name_key: Option<Linear>,
+    /// Per-object instruction match -> token, and -> a logit of its own.
+    pub word_match: Option<Linear>,
+    pub match_logit: Option<Linear>,
     pub norm: LayerNorm,
     pub ffn: Ffn,
 }
@@ -111,6 +114,10 @@ pub struct GroundingConfig {
     /// Width of the object-name embeddings, when the tokens carry them.
     #[config(default = "None")]
     pub name_dim: Option<usize>,
+    /// Width `M` of the per-object instruction match (how well each object's name matches the
+    /// instruction's words), when the tokens carry it.
+    #[config(default = "None")]
+    pub match_dim: Option<usize>,
 }
 
 impl GroundingConfig {
@@ -124,6 +131,10 @@ impl GroundingConfig {
             name_key: self
                 .name_dim
                 .map(|e| LinearConfig::new(e, self.hidden).init(device)),
+            word_match: self
+                .match_dim
+                .map(|m| LinearConfig::new(m, self.hidden).init(device)),
+            match_logit: self.match_dim.map(|m| LinearConfig::new(m, 1).init(device)),
             norm: LayerNormConfig::new(self.hidden).init(device),
             ffn: FfnConfig::new(self.hidden).init(device),
         }
@@ -132,16 +143,20 @@ impl GroundingConfig {
 
 impl GroundingHead {
     /// `state`: the current node's `[B, D]`; `categories`: `[B, O]`; `geometry`: `[B, O, 7]`;
-    /// `names`: `[B, O, E]` (ignored by a head built without `name_dim`); `mask`: `[B, O]`.
+    /// `names`: `[B, O, E]` (ignored by a head built without `name_dim`); `matches`:
+    /// `[B, O, M]` (ignored without `match_dim`); `mask`: `[B, O]`.
     /// Returns masked logits `[B, O]`: an FFN of token + state, plus, with names, the scaled
     /// dot product of each name's key with the state (the instruction's object, as the
-    /// cross-modal layers put it into the node, against each label).
+    /// cross-modal layers put it into the node, against each label), plus, with matches, a
+    /// linear logit of the object's match against the instruction's words (grounding that
+    /// reads the words directly, issue 14 item 4).
     pub fn forward(
         &self,
         state: Tensor<2>,
         categories: Tensor<2, Int>,
         geometry: Tensor<3>,
         names: Option<Tensor<3>>,
+        matches: Option<Tensor<3>>,
         mask: Tensor<2, Bool>,
     ) -> Tensor<2> {
         let [b, o] = categories.dims();
@@ -154,9 +169,18 @@ impl GroundingHead {
             let q = state.clone().reshape([b, 1, d]);
             matched = Some((k * q).sum_dim(2).reshape([b, o]) / (d as f64).sqrt());
         }
+        let mut direct = None;
+        if let (Some(proj), Some(logit), Some(m)) = (&self.word_match, &self.match_logit, matches) {
+            tokens = tokens + proj.forward(m.clone());
+            direct = Some(logit.forward(m).reshape([b, o]));
+        }
         let x = self.norm.forward(tokens) + state.reshape([b, 1, d]);
         let logits = self.ffn.forward(x).reshape([b, o]);
         let logits = match matched {
+            Some(m) => logits + m,
+            None => logits,
+        };
+        let logits = match direct {
             Some(m) => logits + m,
             None => logits,
         };

@@ -193,6 +193,28 @@ pub fn load_weights(agent: &mut Agent, path: &Path) -> Result<()> {
     load_store(agent, path, &mut store, |_| false, absent)
 }
 
+/// A part of the agent a training run may add to the one it starts from (`train.init`): the
+/// grounding head's instruction match, new with `data.word_match`. It starts fresh.
+fn is_new_head(path: &str) -> bool {
+    path.starts_with("grounding.word_match.") || path.starts_with("grounding.match_logit.")
+}
+
+/// [`load_weights`] for a run's starting point: the file may lack the parts of
+/// [`is_new_head`] (an R2R agent starting REVERIE with the match head).
+pub fn load_init_weights(agent: &mut Agent, path: &Path) -> Result<()> {
+    let language = !path.exists() || has_language(path)?;
+    let absent: fn(&str) -> bool = if language {
+        is_new_head
+    } else {
+        |p| is_language(p) || is_new_head(p)
+    };
+    let mut store = SafetensorsStore::from_file(path)
+        .with_from_adapter(PyTorchToBurnAdapter)
+        .allow_partial(true)
+        .validate(true);
+    load_store(agent, path, &mut store, |_| false, absent)
+}
+
 /// Builds the agent its file describes and loads its weights.
 pub fn load_safetensors(path: &Path, device: &Device) -> Result<(Agent, AgentConfig)> {
     let config = read_config(path)?;

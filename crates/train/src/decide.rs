@@ -7,7 +7,7 @@ use crate::batch::map_input;
 use crate::error::Result;
 use crate::expert::teacher_token;
 use crate::exploit::{local_goal, ExploitPolicy, GoalContext};
-use crate::grounding::{node_objects, object_tokens, NodeObjects};
+use crate::grounding::{node_objects, object_tokens, NodeObjects, TokenParts};
 use crate::map::MapTokens;
 use crate::rollout::{DecisionStep, Drive, Looper};
 use crate::setup::EpisodeInfo;
@@ -15,7 +15,7 @@ use crate::tensors::{host, indices};
 use crate::walk::{Choice, Walk};
 use burn::tensor::activation::softmax;
 use me_env::batch::{BatchEnv, Observation};
-use me_env::names::NameEmbeddings;
+use me_env::word_match::InstructionWords;
 use me_report::record::{Mode, StepRecord};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -58,12 +58,18 @@ impl Looper<'_> {
                     .tokens(env.graph(i), o.node, o.heading, self.max_embed)
             })
             .collect();
-        let objects: Vec<_> = d
-            .obs
-            .iter()
-            .filter(|_| self.x.opts.ground)
-            .map(|o| node_objects(o, self.x.opts.names))
-            .collect();
+        let objects: Vec<_> =
+            d.obs
+                .iter()
+                .filter(|_| self.x.opts.ground)
+                .map(|o| {
+                    let words =
+                        self.x.opts.words.map(|w| {
+                            InstructionWords::new(&env.episodes()[o.index].instruction, w)
+                        });
+                    node_objects(o, self.x.opts.names, words.as_ref())
+                })
+                .collect();
         let outs = self.model_outputs(&d.rows, &tokens, &objects);
         let mut step = DecisionStep::with_capacity(d.rows.len());
         for (r, (&i, o)) in d.rows.iter().zip(&d.obs).enumerate() {
@@ -141,7 +147,7 @@ impl Looper<'_> {
         let mut input = map_input(tokens, self.dim, device);
         input.objects = opts
             .ground
-            .then(|| object_tokens(objects, opts.names.map(NameEmbeddings::dim), device));
+            .then(|| object_tokens(objects, TokenParts::of(opts.names, opts.words), device));
         let lang = language.select(indices(rows, device));
         let out = self.x.agent.step_map(&lang, input);
         Some(HostOutputs {
@@ -219,7 +225,7 @@ fn ground_row(
     info: &EpisodeInfo,
 ) -> Option<usize> {
     if let Some(l) = logits.filter(|_| !objs.is_empty()) {
-        walk.object = Some((here, objs.ids[argmax(l)].clone()));
+        walk.object = Some((here, objs.named(argmax(l))));
     }
     if !info.goals.contains(&here) {
         return None;

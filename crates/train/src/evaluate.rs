@@ -3,6 +3,7 @@
 
 use crate::error::Result;
 use crate::exploit::ExploitPolicy;
+use crate::grounding::chance_grounding;
 use crate::language::WordCache;
 use crate::rollout::{rollout, Drive, RolloutInputs, RolloutOptions};
 use crate::setup::{EpisodeInfo, Setup};
@@ -24,6 +25,9 @@ pub struct EvalOutput {
     pub records: Vec<EpisodeRecord>,
     /// Scores, when the split has goals.
     pub scored: Option<(Summary, Vec<EpisodeScore>)>,
+    /// RGS (REVERIE) or FSR (SOON) of a random object at the same stops
+    /// ([`chance_grounding`]), when the split is scored and has targets.
+    pub chance_grounding: Option<f64>,
 }
 
 /// One evaluated batch: its predictions and episode records.
@@ -53,6 +57,7 @@ pub fn evaluate(
         max_steps: setup.config.train.max_steps,
         ground: setup.grounds(),
         names: setup.names.as_deref(),
+        words: setup.match_words.as_deref(),
         feature_dropout: 0.0,
     };
     // Every instruction of the split, encoded in calls of equal-length instructions.
@@ -119,10 +124,14 @@ pub fn evaluate(
     } else {
         None
     };
+    let chance_grounding = scored.as_ref().and_then(|(_, per)| {
+        chance_grounding(&setup.loaded.world.annotations, episodes, &predictions, per)
+    });
     Ok(EvalOutput {
         predictions,
         records,
         scored,
+        chance_grounding,
     })
 }
 

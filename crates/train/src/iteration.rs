@@ -5,6 +5,7 @@
 //! shards add up. The rollouts decide without dropout; the batched pass trains with it.
 
 use crate::error::{Result, TrainError};
+use crate::grounding::TokenParts;
 use crate::language::WordCache;
 use crate::log::{A2cLog, Phase, ShardLog};
 use crate::objective::{a2c_objective, dagger_objective, A2cSettings, Objective};
@@ -17,7 +18,6 @@ use burn::prelude::*;
 use me_env::batch::BatchEnv;
 use me_env::episode::SUCCESS_RADIUS;
 use me_env::metrics::prefix_ndtw;
-use me_env::names::NameEmbeddings;
 use me_env::Episode;
 use me_model::{Agent, StepOutput};
 use rand::SeedableRng;
@@ -136,6 +136,7 @@ impl ShardRun<'_> {
                 max_steps: t.max_steps,
                 ground: s.grounds(),
                 names: s.names.as_deref(),
+                words: s.match_words.as_deref(),
                 feature_dropout: t.feature_dropout,
             },
             device: &self.inner,
@@ -153,8 +154,11 @@ impl ShardRun<'_> {
             .collect();
         let (words, mask) = self.language.encode(self.agent, &tokens, self.device);
         let lang = self.agent.prepare_language(words, mask);
-        let names = self.setup.names.as_deref().map(NameEmbeddings::dim);
-        replay(self.agent, &lang, rolls, names, Grouping::Batched)
+        let parts = TokenParts::of(
+            self.setup.names.as_deref(),
+            self.setup.match_words.as_deref(),
+        );
+        replay(self.agent, &lang, rolls, parts, Grouping::Batched)
     }
 
     /// Each episode's goal distance at its start.

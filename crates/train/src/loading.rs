@@ -19,7 +19,7 @@ pub fn initial_agent(setup: &Setup, device: &Device) -> Result<Agent> {
         load_pretrained_language(&mut agent, dir)?;
     }
     if let Some(init) = &c.train.init {
-        load_any(&mut agent, &setup.agent, init)?;
+        load_weights_as(&mut agent, &setup.agent, init, true)?;
     }
     if c.model.freeze_language {
         agent.lang = agent.lang.no_grad();
@@ -72,8 +72,18 @@ fn load_pretrained_language(agent: &mut Agent, dir: &Path) -> Result<()> {
 /// built as `wanted`. A file of another architecture fails with one paragraph naming the
 /// fields that differ (from the export's metadata, or the run folder's `agent.json`).
 pub fn load_any(agent: &mut Agent, wanted: &AgentConfig, path: &Path) -> Result<()> {
+    load_weights_as(agent, wanted, path, false)
+}
+
+/// [`load_any`]; a run's starting point (`init`) that is an export may lack a head the run
+/// adds (me_model::io::load_init_weights), which starts fresh.
+fn load_weights_as(agent: &mut Agent, wanted: &AgentConfig, path: &Path, init: bool) -> Result<()> {
     let loaded = if path.extension().is_some_and(|e| e == "safetensors") {
-        me_model::io::load_weights(agent, path)
+        if init {
+            me_model::io::load_init_weights(agent, path)
+        } else {
+            me_model::io::load_weights(agent, path)
+        }
     } else {
         me_model::io::load_checkpoint(agent, path)
     };

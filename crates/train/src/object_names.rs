@@ -1,6 +1,7 @@
 //! Object-name embeddings for the `objects_named` features and the grounding head's name
 //! tokens: every distinct raw box label, as text, through the pretrained language encoder
-//! (mean-pooled, L2-normalised: sentence-transformers' MiniLM recipe). Made once per run.
+//! (mean-pooled, L2-normalised: sentence-transformers' MiniLM recipe). Made once per run, as
+//! are the instruction-word embeddings of `data.word_match`.
 
 use crate::error::Result;
 use crate::tensors::host;
@@ -14,33 +15,57 @@ use std::path::Path;
 /// Names per encoder call; fixed so that runs batch (and round) alike.
 const CHUNK: usize = 64;
 
-/// Embeds every object name of `ann` with the BERT of `config` loaded from `weights`.
-pub fn embed_object_names(
-    ann: &Annotations,
-    tokenizer: &InstructionTokenizer,
-    config: &BertConfig,
-    weights: &Path,
-    device: &burn::prelude::Device,
-) -> Result<NameEmbeddings> {
-    let mut bert = config.init(device);
-    bert.load_hf_safetensors(weights)?;
-    let names = distinct_names(ann);
-    let mut by_name = HashMap::with_capacity(names.len());
-    for chunk in names.chunks(CHUNK) {
-        let texts: Vec<String> = chunk.iter().map(|n| name_text(n)).collect();
-        let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
-        let (ids, mask) = tokenizer.encode_batch(&refs)?.tensors(device);
-        let pooled = BertEncoder::mean_pool(bert.forward(ids, mask.clone()), mask);
-        let norm = pooled
-            .clone()
-            .powf_scalar(2.0)
-            .sum_dim(1)
-            .sqrt()
-            .clamp_min(1e-9);
-        let v = host(pooled / norm);
-        for (n, row) in chunk.iter().zip(v.chunks_exact(config.hidden)) {
-            by_name.insert(n.clone(), row.to_vec());
-        }
+/// The pretrained language encoder as a text embedder: mean-pooled, L2-normalised sentence
+/// vectors of short texts (object names, instruction words).
+pub struct TextEmbedder<'a> {
+    bert: BertEncoder,
+    tokenizer: &'a InstructionTokenizer,
+    hidden: usize,
+    device: burn::prelude::Device,
+}
+
+impl<'a> TextEmbedder<'a> {
+    /// Loads the BERT of `config` from `weights`.
+    pub fn load(
+        tokenizer: &'a InstructionTokenizer,
+        config: &BertConfig,
+        weights: &Path,
+        device: &burn::prelude::Device,
+    ) -> Result<Self> {
+        let mut bert = config.init(device);
+        bert.load_hf_safetensors(weights)?;
+        Ok(TextEmbedder {
+            bert,
+            tokenizer,
+            hidden: config.hidden,
+            device: device.clone(),
+        })
     }
-    Ok(NameEmbeddings::new(config.hidden, by_name)?)
+
+    /// One vector per key, embedding `text(key)`.
+    pub fn embed(&self, keys: &[String], text: impl Fn(&str) -> String) -> Result<NameEmbeddings> {
+        let mut by_key = HashMap::with_capacity(keys.len());
+        for chunk in keys.chunks(CHUNK) {
+            let texts: Vec<String> = chunk.iter().map(|k| text(k)).collect();
+            let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
+            let (ids, mask) = self.tokenizer.encode_batch(&refs)?.tensors(&self.device);
+            let pooled = BertEncoder::mean_pool(self.bert.forward(ids, mask.clone()), mask);
+            let norm = pooled
+                .clone()
+                .powf_scalar(2.0)
+                .sum_dim(1)
+                .sqrt()
+                .clamp_min(1e-9);
+            let v = host(pooled / norm);
+            for (k, row) in chunk.iter().zip(v.chunks_exact(self.hidden)) {
+                by_key.insert(k.clone(), row.to_vec());
+            }
+        }
+        Ok(NameEmbeddings::new(self.hidden, by_key)?)
+    }
+
+    /// Every object name of `ann`.
+    pub fn object_names(&self, ann: &Annotations) -> Result<NameEmbeddings> {
+        self.embed(&distinct_names(ann), name_text)
+    }
 }

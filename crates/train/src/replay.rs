@@ -6,7 +6,7 @@
 //! views seen at that step.
 
 use crate::batch::map_input;
-use crate::grounding::{object_tokens, NodeObjects};
+use crate::grounding::{object_tokens, NodeObjects, TokenParts};
 use crate::map::{MapTokens, MEAN_VIEW};
 use crate::rollout::{PanoramaRecord, Rollout};
 use crate::tensors::{floats, indices, ints};
@@ -31,13 +31,13 @@ const SLOTS: usize = VIEWS + 1;
 
 /// The model's outputs at every decision of `rollouts` (per rollout, per decision step).
 /// `language`: the shard's episodes, prepared on `agent`'s device (with gradients); every
-/// rollout holds the same episodes in the same order. `name_dim`: the grounding head's name
-/// width.
+/// rollout holds the same episodes in the same order. `parts`: what the grounding head's object
+/// tokens carry.
 pub fn replay(
     agent: &Agent,
     language: &LanguageCache,
     rollouts: &[&Rollout],
-    name_dim: Option<usize>,
+    parts: TokenParts,
     grouping: Grouping,
 ) -> Vec<Vec<StepOutput>> {
     let device = language.words.device();
@@ -80,7 +80,7 @@ pub fn replay(
                 })
             })
             .collect();
-        let objects = objects(rollouts, &group, name_dim, &device);
+        let objects = objects(rollouts, &group, parts, &device);
         let out = group_step(agent, language, &table, &rows, objects);
         let mut start = 0;
         for &(r, k) in &group {
@@ -133,7 +133,7 @@ struct Row<'a> {
 fn objects(
     rollouts: &[&Rollout],
     group: &[(usize, usize)],
-    name_dim: Option<usize>,
+    parts: TokenParts,
     device: &Device,
 ) -> Option<me_model::agent::ObjectTokens> {
     let grounds = group.iter().all(|&(r, k)| {
@@ -144,7 +144,7 @@ fn objects(
         .iter()
         .flat_map(|&(r, k)| &rollouts[r].decisions[k].objects)
         .collect();
-    (grounds && !all.is_empty()).then(|| object_tokens(&all, name_dim, device))
+    (grounds && !all.is_empty()).then(|| object_tokens(&all, parts, device))
 }
 
 /// Every recorded panorama encoded with gradients, as a table `[P * 37, D]`: each

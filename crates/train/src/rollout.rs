@@ -49,6 +49,9 @@ pub struct RolloutOptions<'a> {
     pub ground: bool,
     /// Object-name embeddings for the grounding head's tokens (`objects_named` features).
     pub names: Option<&'a NameEmbeddings>,
+    /// Instruction-word embeddings (`data.word_match`): the tokens then carry each object's
+    /// match against the instruction, for an agent with `object_match_dim`.
+    pub words: Option<&'a NameEmbeddings>,
     /// Environmental dropout (training only): each episode drops every view-feature channel
     /// with this probability, the same channels in every view it sees, and scales the rest
     /// by `1 / (1 - p)` (EnvDrop, Tan et al. 2019: an agent then cannot lean on a scan's
@@ -306,12 +309,13 @@ fn finish(
         .into_iter()
         .enumerate()
         .map(|(i, mut w)| {
-            w.record.object = w
+            let named = w
                 .object
                 .take()
                 .filter(|(n, _)| *n == env.node(i))
                 .map(|x| x.1);
-            env.set_object(i, w.record.object.clone());
+            w.record.object = named.as_ref().map(|o| o.id.clone());
+            env.set_object(i, named);
             let g = env.graph(i);
             w.record.counted_moves = w.moves;
             w.record.map = w

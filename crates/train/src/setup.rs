@@ -4,12 +4,14 @@
 
 use crate::config::{FeatureKind, ModelSize, RunConfig, WorldKind, NAMED_NEEDS_MINILM};
 use crate::error::{Result, TrainError};
-use crate::object_names::embed_object_names;
-use me_env::episode::Target;
+use crate::grounding::soon_target;
+use crate::object_names::TextEmbedder;
+use me_env::episode::{SoonBox, Target};
 use me_env::features::{FeatureFile, FeatureSource};
 use me_env::names::NameEmbeddings;
 use me_env::scene_objects::dense_annotations;
 use me_env::source::Loaded;
+use me_env::word_match::MATCH_PARTS;
 use me_env::{Dataset, Episode};
 use me_model::lang::BertConfig;
 use me_model::layer::Activation;
@@ -17,6 +19,7 @@ use me_model::tokenizer::InstructionTokenizer;
 use me_model::AgentConfig;
 use me_report::spectra::{build_stats, node_spectra, object_vocab, NodeSpectra, SpectrumMaker};
 use me_sos::{ObjectVocab, Sos, TokenOrder};
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -36,6 +39,9 @@ pub struct Setup {
     pub pretrained: Option<PathBuf>,
     /// Object-name embeddings (`objects_named` features): the grounding head's name tokens.
     pub names: Option<Arc<NameEmbeddings>>,
+    /// Instruction-word embeddings for the grounding head's per-object match: with
+    /// `data.word_match` on a data set that grounds (REVERIE, SOON).
+    pub match_words: Option<Arc<NameEmbeddings>>,
 }
 
 /// What the agent loop needs of an episode besides its observations.
@@ -55,10 +61,10 @@ pub struct EpisodeInfo {
 }
 
 impl Setup {
-    /// Whether the agent names a target object (REVERIE: RGS / RGSPL score an object id; SOON's
-    /// boxes would need a heading and elevation instead, not predicted yet).
+    /// Whether the agent names a target object (REVERIE: RGS / RGSPL score its id; SOON: FSR /
+    /// FSPL score its direction).
     pub fn grounds(&self) -> bool {
-        self.config.data.dataset == Dataset::Reverie
+        matches!(self.config.data.dataset, Dataset::Reverie | Dataset::Soon)
     }
 }
 
@@ -67,6 +73,37 @@ impl EpisodeInfo {
     pub fn goal_distance(&self, g: &me_env::NavGraph, node: usize) -> f64 {
         me_env::metrics::goal_distance(g, node, &self.goals)
     }
+}
+
+impl Setup {
+    /// The object SOON's target boxes show: at each goal viewpoint the annotated object the box
+    /// holds ([`soon_target`]), the most frequent over the goals (ties: the smallest id).
+    fn soon_target(&self, scan: &str, boxes: &HashMap<String, SoonBox>) -> Option<String> {
+        let ann = &self.loaded.world.annotations;
+        let mut votes: BTreeMap<&str, usize> = BTreeMap::new();
+        for (vp, b) in boxes {
+            if let Some(o) = soon_target(ann.objects(scan, vp), b) {
+                *votes.entry(o.id.as_str()).or_default() += 1;
+            }
+        }
+        let most = votes.values().copied().max()?;
+        votes
+            .into_iter()
+            .find(|(_, n)| *n == most)
+            .map(|(id, _)| id.to_string())
+    }
+}
+
+/// The content words of every instruction of every split of `dataset` the source holds, so
+/// that any split a run evaluates finds its words embedded.
+fn instruction_vocabulary(loaded: &Loaded, dataset: Dataset) -> Result<Vec<String>> {
+    let mut episodes = Vec::new();
+    for split in loaded.splits(dataset) {
+        episodes.extend(loaded.episodes(dataset, &split)?);
+    }
+    Ok(me_env::word_match::vocabulary(
+        episodes.iter().map(|e| e.instruction.as_str()),
+    ))
 }
 
 /// A path of the config: relative paths resolve against the data directory when it holds
@@ -143,10 +180,14 @@ impl Setup {
         } else {
             loaded.world.annotations.clone()
         };
-        let (features, names) = match (feature_kind, &config.data.feature_file) {
+        let (features, names, words) = match (feature_kind, &config.data.feature_file) {
             (FeatureKind::File, Some(f)) => {
                 let f = resolve(dir, f);
-                (FeatureSource::File(Arc::new(FeatureFile::open(&f)?)), None)
+                (
+                    FeatureSource::File(Arc::new(FeatureFile::open(&f)?)),
+                    None,
+                    None,
+                )
             }
             (FeatureKind::ObjectsNamed | FeatureKind::ObjposNamed, _) => {
                 let p = pretrained
@@ -154,15 +195,22 @@ impl Setup {
                     .ok_or_else(|| TrainError::Invalid(NAMED_NEEDS_MINILM.into()))?;
                 phase("embedding object names");
                 let device = m.device.device(false);
-                let e = embed_object_names(
-                    &loaded.world.annotations,
-                    &tokenizer,
-                    &lang,
-                    &p.join("model.safetensors"),
-                    &device,
-                )?;
-                let e = Arc::new(e);
-                (FeatureSource::NamedObjects(annotations, e.clone()), Some(e))
+                let embedder =
+                    TextEmbedder::load(&tokenizer, &lang, &p.join("model.safetensors"), &device)?;
+                let names = Arc::new(embedder.object_names(&loaded.world.annotations)?);
+                let words = if config.data.word_match {
+                    phase("embedding instruction words");
+                    let vocab = instruction_vocabulary(&loaded, dataset)?;
+                    Some(Arc::new(embedder.embed(&vocab, str::to_string)?))
+                } else {
+                    None
+                };
+                let source = FeatureSource::NamedObjects {
+                    annotations,
+                    names: names.clone(),
+                    words: words.clone(),
+                };
+                (source, Some(names), words)
             }
             (FeatureKind::File, None) => {
                 return Err(TrainError::Invalid(
@@ -170,9 +218,11 @@ impl Setup {
                 ))
             }
             (FeatureKind::Objects | FeatureKind::Objpos, _) => {
-                (FeatureSource::Objects(annotations), None)
+                (FeatureSource::Objects(annotations), None, None)
             }
         };
+        let grounds = matches!(dataset, Dataset::Reverie | Dataset::Soon);
+        let match_words = words.filter(|_| grounds);
         let agent = AgentConfig::new(lang)
             .with_view_dim(features.dim())
             .with_pano_layers(m.pano_layers)
@@ -183,6 +233,7 @@ impl Setup {
             .with_map_heads((m.map_heads > 0).then_some(m.map_heads))
             .with_activation(non_default(m.activation))
             .with_object_name_dim(names.as_ref().map(|e| e.dim()))
+            .with_object_match_dim(match_words.as_ref().map(|_| MATCH_PARTS))
             .with_view_norm(m.view_norm.then_some(true));
         phase("scene object spectra");
         let world = &loaded.world;
@@ -208,6 +259,7 @@ impl Setup {
             vocab,
             pretrained,
             names,
+            match_words,
         })
     }
 
@@ -242,7 +294,8 @@ impl Setup {
                     references,
                     target_object: match &e.target {
                         Target::Object(o) => Some(o.clone()),
-                        _ => None,
+                        Target::SoonBoxes(boxes) => self.soon_target(&e.scan, boxes),
+                        Target::None => None,
                     },
                 })
             })

@@ -3,7 +3,7 @@
 
 use crate::error::{Result, TrainError};
 use crate::map::TopoMap;
-use me_env::batch::Action;
+use me_env::batch::{Action, NamedObject};
 use me_env::Episode;
 use me_report::record::{EpisodeRecord, Mode, StepRecord};
 use std::collections::{HashSet, VecDeque};
@@ -40,7 +40,7 @@ pub(crate) struct Walk {
     /// Out of budget: one last decision, which can only stop (grounding only).
     pub(crate) forced: bool,
     /// The object named at the latest grounded decision, and where.
-    pub(crate) object: Option<(usize, String)>,
+    pub(crate) object: Option<(usize, NamedObject)>,
     pub(crate) record: EpisodeRecord,
 }
 

@@ -1,29 +1,39 @@
 //! The batched training pass equals the step-by-step one (issue 12, item 2): on a fixed
 //! sampled rollout of the synthetic world (dropout off), the DAgger and A2C objectives and
 //! every parameter's gradient agree to 1e-4 whether the recorded decisions go through the
-//! model in one padded call or one call per decision step.
+//! model in one padded call or one call per decision step; with grounding too (the synthetic
+//! SOON task, object tokens with names and the instruction match).
 
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
 use burn::tensor::Tensor;
 use me_env::batch::BatchEnv;
+use me_env::names::{distinct_names, NameEmbeddings};
+use me_env::word_match::{vocabulary, MATCH_PARTS};
 use me_model::Agent;
 use me_train::config::RunConfig;
 use me_train::exploit::ExploitPolicy;
+use me_train::grounding::TokenParts;
 use me_train::language::WordCache;
 use me_train::loading::initial_agent;
 use me_train::objective::{a2c_objective, dagger_objective, A2cSettings};
 use me_train::replay::{replay, Grouping};
 use me_train::rollout::{rollout, Drive, Rollout, RolloutInputs, RolloutOptions};
 use me_train::setup::{EpisodeInfo, Setup};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
 use std::path::Path;
+use std::sync::Arc;
 
 fn setup() -> Setup {
+    setup_of("demo.toml", "synth_tokenizer.json")
+}
+
+fn setup_of(config: &str, tokenizer: &str) -> Setup {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let mut c = RunConfig::load(&root.join("configs/demo.toml")).unwrap();
-    c.model.tokenizer = root.join("configs/synth_tokenizer.json");
+    let mut c = RunConfig::load(&root.join("configs").join(config)).unwrap();
+    c.model.tokenizer = root.join("configs").join(tokenizer);
     c.model.dropout = 0.0;
     c.data.synth.train_houses = 2;
     c.data.synth.unseen_houses = 1;
@@ -71,7 +81,8 @@ fn objective(
     let tokens: Vec<&[u32]> = infos.iter().map(|i| i.tokens.as_slice()).collect();
     let (words, mask) = language.encode(agent, &tokens, &device);
     let lang = agent.prepare_language(words, mask);
-    let outs = replay(agent, &lang, &[roll], None, grouping);
+    let parts = TokenParts::of(setup.names.as_deref(), setup.match_words.as_deref());
+    let outs = replay(agent, &lang, &[roll], parts, grouping);
     let b = infos.len();
     let d0 = vec![5.0; b];
     let w = &setup.config.train.loss;
@@ -107,7 +118,42 @@ fn objective(
 
 #[test]
 fn batched_objective_and_gradients_equal_step_by_step() {
-    let setup = setup();
+    batched_equals_step_by_step(setup());
+}
+
+/// Unit vectors of width 8 for `keys`, from a seeded generator.
+fn embeddings(keys: impl IntoIterator<Item = String>, seed: u64) -> Arc<NameEmbeddings> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let by: HashMap<String, Vec<f32>> = keys
+        .into_iter()
+        .map(|k| {
+            let v: Vec<f32> = (0..8).map(|_| rng.gen_range(-1.0..1.0)).collect();
+            let n = v.iter().map(|x| x * x).sum::<f32>().sqrt();
+            (k, v.into_iter().map(|x| x / n).collect())
+        })
+        .collect();
+    Arc::new(NameEmbeddings::new(8, by).unwrap())
+}
+
+/// The same with grounding (the synthetic SOON task): the object tokens carry name embeddings
+/// and the instruction match, so `L_OG` and the grounding head's every part are replayed too.
+#[test]
+fn batched_grounding_equals_step_by_step() {
+    let mut setup = setup_of("soon_demo.toml", "synth_soon_tokenizer.json");
+    let eps = setup.episodes("train").unwrap();
+    let names = embeddings(distinct_names(&setup.loaded.world.annotations), 1);
+    let words = embeddings(vocabulary(eps.iter().map(|e| e.instruction.as_str())), 2);
+    setup.agent = setup
+        .agent
+        .clone()
+        .with_object_name_dim(Some(8))
+        .with_object_match_dim(Some(MATCH_PARTS));
+    setup.names = Some(names);
+    setup.match_words = Some(words);
+    batched_equals_step_by_step(setup);
+}
+
+fn batched_equals_step_by_step(setup: Setup) {
     let device = me_model::DeviceKind::Ndarray.device(true);
     let agent = initial_agent(&setup, &device).unwrap();
     let eps: Vec<_> = setup
@@ -127,17 +173,35 @@ fn batched_objective_and_gradients_equal_step_by_step() {
         spectra: &setup.spectra,
         language: &language,
         opts: RolloutOptions {
-            drive: Drive::Sample,
+            // A sampled rollout of an untrained agent seldom reaches a goal, where `L_OG` has
+            // its labels; with grounding the teacher drives.
+            drive: if setup.grounds() {
+                Drive::Teacher { detour: 0.2 }
+            } else {
+                Drive::Sample
+            },
             exploit: ExploitPolicy::None,
             max_steps: setup.config.train.max_steps,
-            ground: false,
-            names: None,
+            ground: setup.grounds(),
+            names: setup.names.as_deref(),
+            words: setup.match_words.as_deref(),
             feature_dropout: 0.0,
         },
         device: &inner,
     };
     let roll = rollout(x, &mut env, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
     let steps = roll.decisions.len();
+    if setup.grounds() {
+        let labels: usize = roll
+            .decisions
+            .iter()
+            .map(|d| d.object_target.iter().flatten().count())
+            .sum();
+        assert!(
+            labels > 0,
+            "the teacher reaches goals, where L_OG has labels"
+        );
+    }
     let sizes: Vec<usize> = roll
         .decisions
         .iter()
@@ -179,6 +243,26 @@ fn batched_objective_and_gradients_equal_step_by_step() {
             g.iter().any(|&x| x != 0.0),
             "the panorama encoder gets a gradient"
         );
+        // With grounding, DAgger's L_OG trains the object head, its instruction match included
+        // (A2C weighs L_OG 0).
+        let head = &agent.grounding;
+        for (name, p) in [
+            ("category", Some(head.category.weight.id)),
+            ("word_match", head.word_match.as_ref().map(|l| l.weight.id)),
+            (
+                "match_logit",
+                head.match_logit.as_ref().map(|l| l.weight.id),
+            ),
+        ] {
+            let Some(id) = p.filter(|_| setup.grounds() && !a2c) else {
+                continue;
+            };
+            let g = &gb.iter().find(|(i, _)| *i == id.to_string()).unwrap().1;
+            assert!(
+                g.iter().any(|&x| x != 0.0),
+                "grounding.{name} gets a gradient"
+            );
+        }
         assert!(
             learnt > gb.len() / 2,
             "{learnt} of {} parameters learn",

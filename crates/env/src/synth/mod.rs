@@ -9,10 +9,12 @@
 mod catalog;
 mod house;
 mod instructions;
+mod soon;
 mod write;
 
 pub use catalog::{raw_names, spoken, ROOMS};
 pub use house::{generate_house, project_box, House, CAMERA_HEIGHT};
+pub use soon::{target_box, SoonPath, SoonText};
 pub use write::write_dir;
 
 use crate::categories::CategoryMap;
@@ -66,6 +68,8 @@ pub struct SynthWorld {
     pub world: World,
     /// split name -> episodes (R2R rules).
     pub splits: BTreeMap<String, Vec<Episode>>,
+    /// split name -> SOON paths (the same houses per split, as many paths per house).
+    pub soon: BTreeMap<String, Vec<SoonPath>>,
     /// scan names of the training houses, then the unseen ones.
     pub train_scans: Vec<String>,
     pub unseen_scans: Vec<String>,
@@ -97,6 +101,28 @@ fn sample_paths(
     out
 }
 
+/// (split, its houses, paths per house).
+fn plan_of(config: &SynthConfig) -> [(&'static str, std::ops::Range<usize>, usize); 3] {
+    let n = config.train_houses + config.unseen_houses;
+    [
+        (
+            "train",
+            0..config.train_houses,
+            config.train_paths_per_house,
+        ),
+        (
+            "val_seen",
+            0..config.train_houses,
+            config.val_seen_paths_per_house,
+        ),
+        (
+            "val_unseen",
+            config.train_houses..n,
+            config.val_unseen_paths_per_house,
+        ),
+    ]
+}
+
 impl SynthWorld {
     pub fn generate(config: &SynthConfig) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
@@ -125,23 +151,7 @@ impl SynthWorld {
         };
         let mut splits: BTreeMap<String, Vec<Episode>> = BTreeMap::new();
         let mut path_id = 0usize;
-        let plan = [
-            (
-                "train",
-                0..config.train_houses,
-                config.train_paths_per_house,
-            ),
-            (
-                "val_seen",
-                0..config.train_houses,
-                config.val_seen_paths_per_house,
-            ),
-            (
-                "val_unseen",
-                config.train_houses..n,
-                config.val_unseen_paths_per_house,
-            ),
-        ];
+        let plan = plan_of(config);
         let mut used: Vec<HashSet<(usize, usize)>> = vec![HashSet::new(); n];
         for (split, range, per_house) in plan {
             let eps = splits.entry(split.to_string()).or_default();
@@ -171,11 +181,30 @@ impl SynthWorld {
                 }
             }
         }
+        // SOON from a stream of its own, so that adding it left the R2R episodes unchanged.
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x534f_4f4e);
+        let mut soon: BTreeMap<String, Vec<SoonPath>> = BTreeMap::new();
+        let mut next_id = 0usize;
+        for (split, range, per_house) in plan_of(config) {
+            let paths = soon.entry(split.to_string()).or_default();
+            for h in &houses[range] {
+                paths.extend(soon::sample_soon_paths(
+                    h,
+                    &world.graphs[&h.scan],
+                    &world.annotations,
+                    &mut rng,
+                    per_house,
+                    config.instructions_per_path,
+                    &mut next_id,
+                ));
+            }
+        }
         let scans: Vec<String> = houses.iter().map(|h| h.scan.clone()).collect();
         SynthWorld {
             config: config.clone(),
             world,
             splits,
+            soon,
             train_scans: scans[..config.train_houses].to_vec(),
             unseen_scans: scans[config.train_houses..].to_vec(),
             houses,
@@ -184,6 +213,13 @@ impl SynthWorld {
 
     pub fn episodes(&self, split: &str) -> Option<&[Episode]> {
         self.splits.get(split).map(|v| v.as_slice())
+    }
+
+    /// The SOON episodes of a split.
+    pub fn soon_episodes(&self, split: &str) -> Option<Vec<Episode>> {
+        self.soon
+            .get(split)
+            .map(|ps| ps.iter().flat_map(SoonPath::episodes).collect())
     }
 }
 

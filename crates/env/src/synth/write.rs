@@ -1,8 +1,9 @@
 //! Writes a synthetic world in the real on-disk formats (connectivity JSON, R2R episodes,
-//! REVERIE-style BBox files, objpos, category mapping), so `World::load` reads it back.
+//! REVERIE-style BBox files, objpos, category mapping, SOON episodes in DUET's form), so
+//! `World::load` reads it back.
 
 use super::catalog::raw_names;
-use super::SynthWorld;
+use super::{SoonPath, SynthWorld};
 use crate::categories::MPCAT40;
 use crate::error::{EnvError, Result};
 use crate::io::write_atomic;
@@ -23,9 +24,36 @@ fn mkdir(p: &Path) -> Result<()> {
     std::fs::create_dir_all(p).map_err(|e| EnvError::io(p, e))
 }
 
+/// A SOON path in DUET's preprocessed form: `instructions` with SOON's five parts, `bboxes` a
+/// list of goal viewpoints (`image_id`) with the target's angles in radians.
+fn soon_record(p: &SoonPath) -> Value {
+    let angle = |a: [f64; 2]| json!({"heading": a[0], "elevation": a[1]});
+    json!({
+        "path_id": p.path_id,
+        "scan": p.scan,
+        "path": p.path,
+        "heading": p.heading,
+        "instructions": p.instructions.iter().map(|t| json!({
+            "full": t.full, "attr": t.attr, "relation": t.relation,
+            "region": t.region, "nb_region": t.nb_region,
+        })).collect::<Vec<_>>(),
+        "bboxes": p.boxes.iter().map(|(vp, b)| json!({
+            "image_id": vp,
+            "obj_name": p.obj_name,
+            "target": {
+                "center": angle(b.center),
+                "left_top": angle(b.left_top),
+                "right_top": angle(b.right_top),
+                "left_bottom": angle(b.left_bottom),
+                "right_bottom": angle(b.right_bottom),
+            },
+        })).collect::<Vec<_>>(),
+    })
+}
+
 /// Writes `world` under `out` with the layout of a data directory.
 pub fn write_dir(world: &SynthWorld, out: &Path) -> Result<()> {
-    for d in ["connectivity", "r2r", "reverie/BBox", "matterport"] {
+    for d in ["connectivity", "r2r", "reverie/BBox", "matterport", "soon"] {
         mkdir(&out.join(d))?;
     }
     let mut scans = Vec::new();
@@ -105,6 +133,13 @@ pub fn write_dir(world: &SynthWorld, out: &Path) -> Result<()> {
             &Value::Array(by_path.into_values().collect()),
         )?;
     }
+    for (split, paths) in &world.soon {
+        let records: Vec<Value> = paths.iter().map(soon_record).collect();
+        write_json(
+            &out.join(format!("soon/SOON_{split}.json")),
+            &Value::Array(records),
+        )?;
+    }
     let mut tsv = String::from("index\traw_category\tcategory\tmpcat40index\tmpcat40\n");
     for (i, (name, k)) in raw_names().into_iter().enumerate() {
         let raw = name.replace('#', " ");
@@ -167,6 +202,15 @@ mod tests {
                 &loaded.episodes(&data, Dataset::R2r, split).unwrap(),
                 eps,
                 "{split}"
+            );
+        }
+        for split in synth.soon.keys() {
+            let want = synth.soon_episodes(split).unwrap();
+            assert!(!want.is_empty(), "{split}");
+            assert_eq!(
+                loaded.episodes(&data, Dataset::Soon, split).unwrap(),
+                want,
+                "SOON {split}"
             );
         }
         assert_eq!(loaded.annotations.objpos, synth.world.annotations.objpos);

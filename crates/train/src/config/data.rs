@@ -58,6 +58,9 @@ pub struct DataConfig {
     /// Per-view features; with names (`*_named`) the grounding head reads the names too.
     pub features: FeatureKind,
     pub feature_file: Option<PathBuf>,
+    /// Append to each view, with `*_named` features, how well its object names match the
+    /// instruction's words (me_env::word_match; 8 channels). Changes the architecture.
+    pub word_match: bool,
     pub objpos: ObjposConfig,
     pub synth: SynthConfig,
 }
@@ -72,6 +75,7 @@ impl Default for DataConfig {
             val_splits: vec!["val_seen".into(), "val_unseen".into()],
             features: FeatureKind::Objects,
             feature_file: None,
+            word_match: false,
             objpos: ObjposConfig::default(),
             synth: SynthConfig::default(),
         }

@@ -64,6 +64,13 @@ impl RunConfig {
         if self.data.features.named() && self.model.size != ModelSize::Minilm {
             return Err(NAMED_NEEDS_MINILM.into());
         }
+        if self.data.word_match && !self.data.features.named() {
+            return Err(
+                "data.word_match = true needs named features (data.features = \"objects_named\" \
+                 or \"objpos_named\"): it matches object names against the instruction"
+                    .into(),
+            );
+        }
         if self.model.size == ModelSize::Minilm && self.model.pretrained.is_none() {
             return Err("model.size = \"minilm\" needs model.pretrained".into());
         }
