@@ -21,10 +21,18 @@ fn synthetic_world_on_disk_checks_and_scores_like_in_memory() {
     assert_eq!(report["scans"], 5);
     assert!(report["problems"].as_array().unwrap().is_empty());
     let splits = report["splits"].as_array().unwrap();
-    assert_eq!(splits.len(), 3);
-    // The unseen split lives in the 2 held-out houses only.
-    let unseen = splits.iter().find(|s| s["split"] == "val_unseen").unwrap();
-    assert_eq!(unseen["scans"], 2);
+    // R2R and the synthetic SOON task, three splits each.
+    for dataset in ["r2r", "soon"] {
+        let n = splits.iter().filter(|s| s["dataset"] == dataset).count();
+        assert_eq!(n, 3, "{dataset}: {report}");
+        // The unseen split lives in the 2 held-out houses only.
+        let unseen = splits
+            .iter()
+            .find(|s| s["dataset"] == dataset && s["split"] == "val_unseen")
+            .unwrap();
+        assert_eq!(unseen["scans"], 2, "{dataset}");
+    }
+    assert_eq!(splits.len(), 6);
 
     // Same generator config in memory and on disk -> the same predictions.
     let on_disk = dir.path().join("disk.json");

@@ -27,11 +27,30 @@ fn the_synthetic_soon_files_load_and_check() {
     }
     let b = &r["bboxes"][0];
     assert!(b["image_id"].is_string() && b["target"]["left_top"]["heading"].is_f64());
-    let out = ok(&["data", "check", "--data-dir", s(dir.path())]);
+    let report = json(&ok(&[
+        "data",
+        "check",
+        "--data-dir",
+        s(dir.path()),
+        "--json",
+    ]));
     assert!(
-        out.contains("soon") && out.contains("data check passed"),
-        "{out}"
+        report["problems"].as_array().unwrap().is_empty(),
+        "{report}"
     );
+    let soon: Vec<&serde_json::Value> = report["splits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|s| s["dataset"] == "soon")
+        .collect();
+    assert_eq!(soon.len(), 3, "{report}");
+    for s in soon {
+        assert!(
+            s["instructions"].as_u64().unwrap() > 0 && s["without_goal"] == 0,
+            "{s}"
+        );
+    }
 }
 
 #[test]

@@ -96,13 +96,13 @@ pub fn check_data(dir: &DataDir) -> Result<(World, CheckReport)> {
     let mut splits = Vec::new();
     for dataset in [Dataset::R2r, Dataset::Reverie, Dataset::Soon] {
         for split in dir.available(dataset) {
-            let eps = world.episodes(dir, dataset, split)?;
+            let eps = world.episodes(dir, dataset, &split)?;
             let path_end_not_visible = check_episodes(&world, &eps, &mut problems);
             let paths: BTreeSet<&str> = eps.iter().map(|e| e.path_id.as_str()).collect();
             let scans: BTreeSet<&str> = eps.iter().map(|e| e.scan.as_str()).collect();
             splits.push(SplitReport {
                 dataset: dataset.name(),
-                split: split.to_string(),
+                split: split.clone(),
                 instructions: eps.len(),
                 paths: paths.len(),
                 scans: scans.len(),

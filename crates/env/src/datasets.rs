@@ -88,13 +88,32 @@ impl DataDir {
         Ok(scans)
     }
 
-    /// Which of the data sets' splits exist here.
-    pub fn available(&self, dataset: Dataset) -> Vec<&'static str> {
-        SPLITS
+    /// Which of the data sets' splits exist here: the standard ones, and for SOON every
+    /// `soon/SOON_{split}.json[l]` (DUET ships `val_unseen_instrs`, `val_unseen_house`).
+    pub fn available(&self, dataset: Dataset) -> Vec<String> {
+        let mut out: Vec<String> = SPLITS
             .iter()
-            .copied()
             .filter(|s| self.episodes(dataset, s).exists())
-            .collect()
+            .map(|s| s.to_string())
+            .collect();
+        if dataset == Dataset::Soon {
+            let mut more: Vec<String> = std::fs::read_dir(self.root.join("soon"))
+                .into_iter()
+                .flatten()
+                .flatten()
+                .filter_map(|e| {
+                    let name = e.file_name().into_string().ok()?;
+                    let stem = name.strip_prefix("SOON_")?;
+                    let split = stem.strip_suffix(".jsonl").or(stem.strip_suffix(".json"))?;
+                    Some(split.to_string())
+                })
+                .filter(|s| !out.contains(s))
+                .collect();
+            more.sort();
+            more.dedup();
+            out.extend(more);
+        }
+        out
     }
 }
 

@@ -65,7 +65,8 @@ pub enum SuccessRule {
     AtGoal,
     /// SOON's rule (the official `r2r_src/eval.py`, DUET's `soon/env.py`): the goal is the stop
     /// viewpoint when it carries a target box, else the reference path's end; success is a
-    /// stop within [`SUCCESS_RADIUS`] metres of it, and SPL's shortest length runs to it.
+    /// stop within [`SUCCESS_RADIUS`] metres of it, and SPL's shortest length runs to it. The
+    /// oracle error is DUET's: from the visited node nearest the path's end to that goal.
     Soon,
 }
 

@@ -25,6 +25,17 @@ pub fn name_text(raw: &str) -> String {
         .join(" ")
 }
 
+/// The distinct raw names with a box in each of the 36 views.
+pub fn names_by_view(objects: &[ObjectAnnot]) -> Vec<BTreeSet<&str>> {
+    let mut seen: Vec<BTreeSet<&str>> = vec![BTreeSet::new(); VIEWS];
+    for o in objects {
+        for b in &o.boxes {
+            seen[b.view as usize].insert(&o.name);
+        }
+    }
+    seen
+}
+
 /// Every distinct raw name of the annotations, sorted (the order embeddings are made in).
 pub fn distinct_names(ann: &Annotations) -> Vec<String> {
     let mut names = BTreeSet::new();
@@ -72,13 +83,7 @@ impl NameEmbeddings {
         let base = object_view_features(objects);
         let width = OBJECT_FEATURE_DIM + self.dim;
         let mut out = vec![0f32; VIEWS * width];
-        let mut seen: Vec<BTreeSet<&str>> = vec![BTreeSet::new(); VIEWS];
-        for o in objects {
-            for b in &o.boxes {
-                seen[b.view as usize].insert(&o.name);
-            }
-        }
-        for (v, names) in seen.iter().enumerate() {
+        for (v, names) in names_by_view(objects).iter().enumerate() {
             let row = &mut out[v * width..(v + 1) * width];
             row[..OBJECT_FEATURE_DIM]
                 .copy_from_slice(&base[v * OBJECT_FEATURE_DIM..(v + 1) * OBJECT_FEATURE_DIM]);

@@ -158,15 +158,17 @@ pub fn score_episode(world: &World, ep: &Episode, pred: &Prediction) -> Result<E
     let end = *reference.last().unwrap();
     let (ne, oe, shortest) = match ep.rule {
         SuccessRule::Soon => {
-            let goal_of = |n: usize| if goals.contains(&n) { n } else { end };
-            let oe = path
+            let goal = if goals.contains(&last) { last } else { end };
+            // DUET's oracle: the visited node nearest the reference end, measured to the goal.
+            let nearest = path
                 .iter()
-                .map(|&n| g.dist(n, goal_of(n)))
-                .fold(f64::INFINITY, f64::min);
+                .copied()
+                .min_by(|&a, &b| g.dist(a, end).total_cmp(&g.dist(b, end)))
+                .unwrap_or(last);
             (
-                g.dist(last, goal_of(last)),
-                oe,
-                g.dist(reference[0], goal_of(last)),
+                g.dist(last, goal),
+                g.dist(nearest, goal),
+                g.dist(reference[0], goal),
             )
         }
         SuccessRule::Radius | SuccessRule::AtGoal => (

@@ -69,7 +69,7 @@ impl Loaded {
     /// The names of the splits of `dataset` this source holds.
     pub fn splits(&self, dataset: Dataset) -> Vec<String> {
         match &self.source {
-            Source::Dir(d) => d.available(dataset).into_iter().map(String::from).collect(),
+            Source::Dir(d) => d.available(dataset),
             Source::Synth(s) => match dataset {
                 Dataset::R2r => s.splits.keys().cloned().collect(),
                 Dataset::Soon => s.soon.keys().cloned().collect(),

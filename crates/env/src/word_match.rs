@@ -6,7 +6,8 @@
 //! matching against the words to the cross-modal layers; trained on real R2R they learn little
 //! of it (the blindness check costs a few SR points). These channels hand the agent the match
 //! itself, in the spirit of the paper's S_nav (Eq. 1) but open-vocabulary and per view. They
-//! come from the views, so `eval --blind` zeroes them with the rest.
+//! come from the views, so `eval --blind` zeroes them with the rest (the grounding head's
+//! per-object matches, [`InstructionWords::object_match`], are object tokens and stay).
 //!
 //! Layout per view, [`WORD_MATCH_DIM`] = 2 x [`MATCH_PARTS`] values: for each part of the
 //! instruction's content words (all of them, then the first, middle and last third, so that
@@ -16,7 +17,7 @@
 //!   clamped to 1.
 
 use crate::geometry::VIEWS;
-use crate::names::NameEmbeddings;
+use crate::names::{names_by_view, NameEmbeddings};
 use crate::objects::ObjectAnnot;
 use std::collections::BTreeSet;
 
@@ -210,14 +211,8 @@ pub fn match_channels(
     words: &NameEmbeddings,
 ) -> Vec<f32> {
     let words = InstructionWords::new(instruction, words);
-    let mut seen: Vec<BTreeSet<&str>> = vec![BTreeSet::new(); VIEWS];
-    for o in objects {
-        for b in &o.boxes {
-            seen[b.view as usize].insert(&o.name);
-        }
-    }
     let mut out = vec![0f32; VIEWS * WORD_MATCH_DIM];
-    for (v, view_names) in seen.iter().enumerate() {
+    for (v, view_names) in names_by_view(objects).iter().enumerate() {
         let row = &mut out[v * WORD_MATCH_DIM..(v + 1) * WORD_MATCH_DIM];
         for e in view_names.iter().filter_map(|n| names.get(n)) {
             for (p, b) in words.best(e).into_iter().enumerate() {

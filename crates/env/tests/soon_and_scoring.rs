@@ -248,6 +248,12 @@ fn soon_success_follows_the_official_goal_rule() {
     let s = score_episode(&w, ep, &pred("2-1_0", &via, Some((0.5, 0.0)))).unwrap();
     assert!(s.success && s.nav_error == 0.0 && s.fsr == Some(true));
     assert!((s.spl - 0.4).abs() < 1e-12 && (s.fspl.unwrap() - 0.4).abs() < 1e-12);
+    // Through the boxed n2 into the spur: the goal is the path's end n4; the oracle (DUET's)
+    // measures from the visited node nearest n4, n2, to it: 4 m, no oracle success.
+    let past = ["n0", "n1", "n2", "n1", "n5"];
+    let s = score_episode(&w, ep, &pred("2-1_0", &past, None)).unwrap();
+    assert!((s.nav_error - 9.0).abs() < 1e-12 && !s.success);
+    assert!((s.oracle_error - 4.0).abs() < 1e-12 && !s.oracle_success);
     // On the box's edge is outside, as with the official Polygon.contains.
     let s = score_episode(&w, ep, &pred("2-1_0", &via, Some((0.65, 0.0)))).unwrap();
     assert_eq!(s.fsr, Some(false));

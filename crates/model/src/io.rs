@@ -183,14 +183,7 @@ pub fn read_config(path: &Path) -> Result<AgentConfig> {
 /// Loads weights into an existing agent; every tensor must be present and fit. An export
 /// without the language encoder leaves `agent.lang` as it is (load the pretrained one first).
 pub fn load_weights(agent: &mut Agent, path: &Path) -> Result<()> {
-    // A file that does not exist is named by `load_store`.
-    let language = !path.exists() || has_language(path)?;
-    let absent: fn(&str) -> bool = if language { |_| false } else { is_language };
-    let mut store = SafetensorsStore::from_file(path)
-        .with_from_adapter(PyTorchToBurnAdapter)
-        .allow_partial(true)
-        .validate(true);
-    load_store(agent, path, &mut store, |_| false, absent)
+    load_exported(agent, path, false)
 }
 
 /// A part of the agent a training run may add to the one it starts from (`train.init`): the
@@ -202,11 +195,19 @@ fn is_new_head(path: &str) -> bool {
 /// [`load_weights`] for a run's starting point: the file may lack the parts of
 /// [`is_new_head`] (an R2R agent starting REVERIE with the match head).
 pub fn load_init_weights(agent: &mut Agent, path: &Path) -> Result<()> {
+    load_exported(agent, path, true)
+}
+
+/// An export into `agent`; the language encoder may be absent when the file says so, and with
+/// `new_heads` the parts of [`is_new_head`].
+fn load_exported(agent: &mut Agent, path: &Path, new_heads: bool) -> Result<()> {
+    // A file that does not exist is named by `load_store`.
     let language = !path.exists() || has_language(path)?;
-    let absent: fn(&str) -> bool = if language {
-        is_new_head
-    } else {
-        |p| is_language(p) || is_new_head(p)
+    let absent: fn(&str) -> bool = match (language, new_heads) {
+        (true, false) => |_| false,
+        (false, false) => is_language,
+        (true, true) => is_new_head,
+        (false, true) => |p| is_language(p) || is_new_head(p),
     };
     let mut store = SafetensorsStore::from_file(path)
         .with_from_adapter(PyTorchToBurnAdapter)

@@ -214,7 +214,7 @@ impl Looper<'_> {
     }
 }
 
-/// Grounding at one row (REVERIE): the walk remembers the object the head names at `here`
+/// Grounding at one row (REVERIE, SOON): the walk remembers the object the head names at `here`
 /// (from its `logits` over the node's objects, when the model ran); returns the target's
 /// index among the objects at a goal that shows it (the `L_OG` label).
 fn ground_row(

@@ -62,8 +62,8 @@ impl NodeObjects {
 }
 
 /// The absolute direction (heading in `[0, 2 pi)`, elevation; radians, the simulator's
-/// convention) of the centre of box `[x, y, w, h]` of view `view`: what DUET's SOON agent
-/// writes as `pred_obj_direction`.
+/// convention) of the centre of box `[x, y, w, h]` of view `view`: DUET's SOON agent's
+/// `pred_obj_direction`, which DUET writes normalised to [0, 1) and we in radians.
 pub fn object_direction(view: usize, bbox: [f64; 4]) -> [f64; 2] {
     let (vh, ve) = view_angles(view);
     let (dh, e) = pixel_angles(bbox[0] + bbox[2] / 2.0, bbox[1] + bbox[3] / 2.0, ve);
@@ -164,8 +164,6 @@ pub fn node_objects(
     out
 }
 
-/// Padded tokens `[B, O]` of several nodes (`O` >= 1; a node without objects has none valid,
-/// and its grounding logits are all masked).
 /// What the grounding head's object tokens carry besides category and geometry.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct TokenParts {
@@ -185,6 +183,8 @@ impl TokenParts {
     }
 }
 
+/// Padded tokens `[B, O]` of several nodes (`O` >= 1; a node without objects has none valid,
+/// and its grounding logits are all masked).
 pub fn object_tokens<N: Borrow<NodeObjects>>(
     nodes: &[N],
     parts: TokenParts,
@@ -253,20 +253,26 @@ pub fn chance_grounding(
         .iter()
         .map(|s| (s.instr_id.as_str(), s.success))
         .collect();
-    let mut any = false;
+    let (mut any, mut scored) = (false, 0usize);
     let mut total = 0.0;
     for e in episodes {
         let id = e.instr_id.as_str();
         let (Some(&stop), Some(&ok)) = (stops.get(id), success.get(id)) else {
             continue;
         };
-        let objects = ann.objects(&e.scan, stop);
+        scored += 1;
+        // The objects the agent can name: those with a box ([`node_objects`]).
+        let objects: Vec<&ObjectAnnot> = ann
+            .objects(&e.scan, stop)
+            .iter()
+            .filter(|o| !o.boxes.is_empty())
+            .collect();
         let right = match &e.target {
             Target::Object(id) => objects.iter().filter(|o| &o.id == id).count(),
             Target::SoonBoxes(boxes) => match boxes.get(stop) {
                 Some(b) => objects
                     .iter()
-                    .filter_map(direction_of)
+                    .filter_map(|o| direction_of(o))
                     .filter(|d| inside_soon_box(b, d[0], d[1]))
                     .count(),
                 None => 0,
@@ -278,7 +284,8 @@ pub fn chance_grounding(
             total += right as f64 / objects.len() as f64;
         }
     }
-    any.then(|| 100.0 * total / episodes.len().max(1) as f64)
+    // Over every scored episode, as the scorer averages RGS / FSR.
+    any.then(|| 100.0 * total / scored.max(1) as f64)
 }
 
 #[cfg(test)]

@@ -64,7 +64,7 @@ impl Setup {
     /// Whether the agent names a target object (REVERIE: RGS / RGSPL score its id; SOON: FSR /
     /// FSPL score its direction).
     pub fn grounds(&self) -> bool {
-        matches!(self.config.data.dataset, Dataset::Reverie | Dataset::Soon)
+        grounds(self.config.data.dataset)
     }
 }
 
@@ -92,6 +92,11 @@ impl Setup {
             .find(|(_, n)| *n == most)
             .map(|(id, _)| id.to_string())
     }
+}
+
+/// Whether the agent of `dataset` names a target object: REVERIE and SOON.
+fn grounds(dataset: Dataset) -> bool {
+    matches!(dataset, Dataset::Reverie | Dataset::Soon)
 }
 
 /// The content words of every instruction of every split of `dataset` the source holds, so
@@ -221,8 +226,7 @@ impl Setup {
                 (FeatureSource::Objects(annotations), None, None)
             }
         };
-        let grounds = matches!(dataset, Dataset::Reverie | Dataset::Soon);
-        let match_words = words.filter(|_| grounds);
+        let match_words = words.filter(|_| grounds(dataset));
         let agent = AgentConfig::new(lang)
             .with_view_dim(features.dim())
             .with_pano_layers(m.pano_layers)
