@@ -27,6 +27,9 @@ mkdir -p "$OUT"
     --split val_seen,val_unseen --exploit all --out "$OUT/reverie_match"
 "$BIN" eval --config configs/r2r_match_dagger.toml --data-dir "$DATA" \
     --checkpoint checkpoints/published/r2r_match/agent.safetensors \
+    --split val_seen,val_unseen --exploit all --out "$OUT/r2r_match"
+"$BIN" eval --config configs/r2r_match_dagger.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/r2r_match/agent.safetensors \
     --split val_unseen --exploit none --blind --out "$OUT/blind/r2r_match"
 
 # The blindness check (docs/RESULTS.md "Blindness"): every view feature zeroed.
