@@ -15,7 +15,6 @@ use crate::tensors::{host, indices};
 use crate::walk::{Choice, Walk};
 use burn::tensor::activation::softmax;
 use me_env::batch::{BatchEnv, Observation};
-use me_env::word_match::InstructionWords;
 use me_report::record::{Mode, StepRecord};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -58,18 +57,12 @@ impl Looper<'_> {
                     .tokens(env.graph(i), o.node, o.heading, self.max_embed)
             })
             .collect();
-        let objects: Vec<_> =
-            d.obs
-                .iter()
-                .filter(|_| self.x.opts.ground)
-                .map(|o| {
-                    let words =
-                        self.x.opts.words.map(|w| {
-                            InstructionWords::new(&env.episodes()[o.index].instruction, w)
-                        });
-                    node_objects(o, self.x.opts.names, words.as_ref())
-                })
-                .collect();
+        let objects: Vec<_> = d
+            .obs
+            .iter()
+            .filter(|_| self.x.opts.ground)
+            .map(|o| node_objects(o, self.x.opts.names, self.words.get(o.index)))
+            .collect();
         let outs = self.model_outputs(&d.rows, &tokens, &objects);
         let mut step = DecisionStep::with_capacity(d.rows.len());
         for (r, (&i, o)) in d.rows.iter().zip(&d.obs).enumerate() {

@@ -4,10 +4,8 @@
 
 use burn::prelude::*;
 use burn::tensor::TensorData;
-use me_env::batch::NamedObject;
-use me_env::batch::Observation;
-use me_env::episode::SoonBox;
-use me_env::episode::Target;
+use me_env::batch::{NamedObject, Observation};
+use me_env::episode::{SoonBox, Target};
 use me_env::geometry::{wrap_pi, wrap_tau};
 use me_env::names::NameEmbeddings;
 use me_env::objects::{Annotations, ObjectAnnot, ViewBox};
@@ -91,8 +89,9 @@ pub fn direction_of(o: &ObjectAnnot) -> Option<[f64; 2]> {
 }
 
 /// SOON's target among `objects` (one viewpoint's): the object whose direction
-/// ([`direction_of`]) lies inside the target box, the nearest to its centre when several do. SOON gives a box, not an
-/// object id, so this is the `L_OG` label and the object a perfect agent would name.
+/// ([`direction_of`]) lies inside the target box, the nearest to its centre when several do.
+/// SOON gives a box, not an object id, so this is the `L_OG` label and the object a perfect
+/// agent would name.
 pub fn soon_target<'a>(objects: &'a [ObjectAnnot], target: &SoonBox) -> Option<&'a ObjectAnnot> {
     objects
         .iter()

@@ -20,6 +20,7 @@ use burn::prelude::*;
 use me_env::batch::{Action, BatchEnv, Observation};
 use me_env::geometry::VIEWS;
 use me_env::names::NameEmbeddings;
+use me_env::word_match::InstructionWords;
 use me_model::{Agent, LanguageCache};
 use me_report::record::EpisodeRecord;
 use me_report::spectra::NodeSpectra;
@@ -149,6 +150,9 @@ pub(crate) struct Looper<'a> {
     /// Map width `D` and step embeddings of the agent.
     pub dim: usize,
     pub max_embed: usize,
+    /// Each episode's instruction words for the grounding head's match (with
+    /// [`RolloutOptions::words`]; else empty), parsed once per rollout.
+    pub words: Vec<InstructionWords<'a>>,
 }
 
 /// What a rollout needs: the agent, forward-only (evaluation's, or `Agent::valid` of the
@@ -175,9 +179,18 @@ pub fn rollout(x: RolloutInputs<'_>, env: &mut BatchEnv, rng: &mut ChaCha8Rng) -
         let (words, mask) = x.language.encode(agent, &tokens, x.device);
         agent.prepare_language(words, mask)
     });
+    let words = match x.opts.words.filter(|_| x.opts.ground) {
+        Some(w) => env
+            .episodes()
+            .iter()
+            .map(|e| InstructionWords::new(&e.instruction, w))
+            .collect(),
+        None => Vec::new(),
+    };
     let looper = Looper {
         x,
         language,
+        words,
         dim: agent.nodes.stop.val().dims()[0],
         max_embed: agent.nodes.step.weight.val().dims()[0],
     };

@@ -66,16 +66,7 @@ impl Setup {
     pub fn grounds(&self) -> bool {
         grounds(self.config.data.dataset)
     }
-}
 
-impl EpisodeInfo {
-    /// Geodesic distance from `node` to the nearest goal (infinite without goals).
-    pub fn goal_distance(&self, g: &me_env::NavGraph, node: usize) -> f64 {
-        me_env::metrics::goal_distance(g, node, &self.goals)
-    }
-}
-
-impl Setup {
     /// The object SOON's target boxes show: at each goal viewpoint the annotated object the box
     /// holds ([`soon_target`]), the most frequent over the goals (ties: the smallest id).
     fn soon_target(&self, scan: &str, boxes: &HashMap<String, SoonBox>) -> Option<String> {
@@ -91,6 +82,13 @@ impl Setup {
             .into_iter()
             .find(|(_, n)| *n == most)
             .map(|(id, _)| id.to_string())
+    }
+}
+
+impl EpisodeInfo {
+    /// Geodesic distance from `node` to the nearest goal (infinite without goals).
+    pub fn goal_distance(&self, g: &me_env::NavGraph, node: usize) -> f64 {
+        me_env::metrics::goal_distance(g, node, &self.goals)
     }
 }
 
