@@ -63,3 +63,18 @@ done
 
 # Supplementary Fig. 7: S_nav against nDS on R2R train.
 "$BIN" analyze nav-score --data-dir "$DATA" --split train --out "$OUT/nav-score"
+
+# Issue 16: diagnosis and variants of the navigation score (the committed models are these), and
+# exploitation with them by the word-match R2R agent.
+"$BIN" analyze nav-score --data-dir "$DATA" --split train \
+    --sources bbox,objpos,objpos+occlusion --tokens paper,rooms --out "$OUT/nav-score-variants"
+for v in ordered_bbox rooms_occlusion rooms_occlusion_ordered learned_gated; do
+    case $v in
+        ordered_bbox) policies=spectral,learned ;;
+        rooms_occlusion) policies=spectral,learned,spatial ;;
+        *) policies=$([ $v = learned_gated ] && echo learned || echo spectral) ;;
+    esac
+    "$BIN" eval --config "configs/nav_score/$v.toml" --data-dir "$DATA" \
+        --checkpoint checkpoints/published/r2r_match/agent.safetensors \
+        --split val_seen,val_unseen --exploit "$policies" --out "$OUT/nav-score-eval/$v"
+done

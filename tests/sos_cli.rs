@@ -239,12 +239,142 @@ fn nav_score_analysis_on_the_synthetic_world() {
         assert!(rho > 0.0, "{}: Spearman {rho}", r["boxes"]);
         let cov = r["token_coverage"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&cov));
-        let svg = std::fs::read_to_string(
-            tmp.path()
-                .join(format!("nav_score_{}.svg", r["boxes"].as_str().unwrap())),
-        )
+        let svg = std::fs::read_to_string(tmp.path().join(format!(
+            "nav_score_{}_paper.svg",
+            r["boxes"].as_str().unwrap()
+        )))
         .unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("<circle"));
     }
     assert!(tmp.path().join("nav_score.json").exists());
+}
+
+/// Issue 16's variants on the synthetic world, whose instructions name the objects along the
+/// path in order: there the variants must find the signal beyond length that the real data
+/// lacks, and beat the lengths-only control by a margin.
+#[test]
+fn nav_score_variants_find_the_synthetic_signal_beyond_length() {
+    let tmp = tempfile::tempdir().unwrap();
+    let doc = json(&ok(&[
+        "analyze",
+        "nav-score",
+        "--split",
+        "train",
+        "--sources",
+        "bbox,objpos+occlusion",
+        "--tokens",
+        "paper,rooms",
+        "--out",
+        s(tmp.path()),
+        "--json",
+    ]));
+    let reports = doc["reports"].as_array().unwrap();
+    assert_eq!(reports.len(), 4);
+    for r in reports {
+        let label = format!("{} {}", r["boxes"], r["tokens"]);
+        let rows = r["variants"]["rows"].as_array().unwrap();
+        let names: Vec<&str> = rows.iter().map(|v| v["score"].as_str().unwrap()).collect();
+        assert_eq!(
+            names,
+            ["paper", "ordered", "learned", "lengths only (control)"],
+            "{label}"
+        );
+        let within = |i: usize| rows[i]["pearson_within_length"].as_f64().unwrap();
+        assert!(
+            within(2) > within(3) + 0.2,
+            "{label}: learned {} vs lengths {}",
+            within(2),
+            within(3)
+        );
+        assert!(
+            within(1) > within(0),
+            "{label}: ordered {} vs paper {}",
+            within(1),
+            within(0)
+        );
+        assert!(
+            r["variants"]["held_out_episodes"].as_u64().unwrap() > 20,
+            "{label}"
+        );
+        let d = &r["diagnosis"];
+        assert!(
+            d["tokens_found_on_path"].as_f64().unwrap() > 0.9,
+            "{label}: {d}"
+        );
+        let stem = format!(
+            "{}_{}",
+            r["boxes"].as_str().unwrap(),
+            r["tokens"].as_str().unwrap()
+        )
+        .replace('+', "_");
+        let model: serde_json::Value = json(
+            &std::fs::read_to_string(tmp.path().join(format!("learned_{stem}.json"))).unwrap(),
+        );
+        assert_eq!(model["features"].as_array().unwrap().len(), 12, "{label}");
+    }
+    // Rooms give tokens only with the rooms parser.
+    let tokens = |i: usize| reports[i]["mean_tokens"].as_f64().unwrap();
+    assert!(
+        tokens(1) > tokens(0),
+        "rooms {} vs paper {}",
+        tokens(1),
+        tokens(0)
+    );
+    fails(
+        &[
+            "analyze",
+            "nav-score",
+            "--tokens",
+            "vqa",
+            "--out",
+            s(tmp.path()),
+        ],
+        &["--tokens vqa"],
+    );
+}
+
+/// The variants on the real files (a few episodes): occluded `objpos` boxes and room tokens load
+/// and score; the fitted model is written; the REVERIE boxes find fewer of the instructions'
+/// objects on their path than the denser `objpos` objects (docs/RESULTS.md, "S_nav on real
+/// data").
+#[test]
+fn nav_score_variants_on_real_data() {
+    let Some(data) = real_data() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let doc = json(&ok(&[
+        "analyze",
+        "nav-score",
+        "--data-dir",
+        s(&data),
+        "--split",
+        "val_seen",
+        "--max-episodes",
+        "80",
+        "--sources",
+        "bbox,objpos+occlusion",
+        "--tokens",
+        "rooms",
+        "--out",
+        s(tmp.path()),
+        "--json",
+    ]));
+    let r = doc["reports"].as_array().unwrap();
+    assert_eq!(
+        (r[0]["boxes"].as_str(), r[1]["boxes"].as_str()),
+        (Some("bbox"), Some("objpos+occlusion"))
+    );
+    let found = |i: usize| r[i]["diagnosis"]["tokens_found_on_path"].as_f64().unwrap();
+    assert!(
+        found(0) < found(1),
+        "bbox {} vs objpos+occlusion {}",
+        found(0),
+        found(1)
+    );
+    for (i, stem) in ["bbox_rooms", "objpos_occlusion_rooms"].iter().enumerate() {
+        assert_eq!(r[i]["variants"]["rows"].as_array().unwrap().len(), 4);
+        assert!(
+            tmp.path().join(format!("learned_{stem}.json")).exists(),
+            "{stem}"
+        );
+    }
 }

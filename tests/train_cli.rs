@@ -486,3 +486,78 @@ fn bad_configs_and_checkpoints_fail_cleanly() {
         &["none.bpk"],
     );
 }
+
+/// The `learned` policy (issue 16, variant d) from a model `analyze nav-score` fits, and the
+/// order-aware `spectral`; clear errors without a model or with a broken one.
+#[test]
+fn learned_and_ordered_exploitation_run_from_a_fitted_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let fit = dir.path().join("fit");
+    ok(&[
+        "analyze",
+        "nav-score",
+        "--split",
+        "train",
+        "--sources",
+        "bbox",
+        "--max-episodes",
+        "150",
+        "--out",
+        s(&fit),
+    ]);
+    let model = fit.join("learned_bbox_paper.json");
+    assert!(model.exists());
+    let cfg = tiny_config(dir.path(), "");
+    let run = dir.path().join("run");
+    run_ok(&["train", "--config", &cfg, "--out", s(&run)]);
+    let ck = run.join("best.bpk");
+    let with_sos = |name: &str, sos: &str| {
+        let p = dir.path().join(name);
+        let text = std::fs::read_to_string(&cfg).unwrap() + "\n[sos]\n" + sos;
+        std::fs::write(&p, text).unwrap();
+        s(&p).to_string()
+    };
+    let good = with_sos(
+        "learned.toml",
+        &format!("score = \"ordered\"\nlearned_model = \"{}\"\n", s(&model)),
+    );
+    let eval = |cfg: &str, policies: &str| {
+        vec![
+            "eval".to_string(),
+            "--config".into(),
+            cfg.into(),
+            "--checkpoint".into(),
+            s(&ck).into(),
+            "--split".into(),
+            "val_unseen".into(),
+            "--exploit".into(),
+            policies.into(),
+            "--out".into(),
+            s(&dir.path().join("eval")).into(),
+            "--json".into(),
+        ]
+    };
+    let args = eval(&good, "spectral,learned");
+    let out = json(&ok(&args.iter().map(String::as_str).collect::<Vec<_>>()));
+    let rows = out.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for (r, p) in rows.iter().zip(["spectral", "learned"]) {
+        assert_eq!(r["exploit"], p, "{r}");
+        let sr = r["metrics"]["sr"].as_f64().unwrap();
+        assert!((0.0..=100.0).contains(&sr), "{r}");
+    }
+    // `learned` without a model, and with a model file that is not one.
+    let args = eval(&cfg, "learned");
+    fails(
+        &args.iter().map(String::as_str).collect::<Vec<_>>(),
+        &["sos.learned_model"],
+    );
+    let junk = dir.path().join("junk.json");
+    std::fs::write(&junk, "{\"features\": 3}").unwrap();
+    let bad = with_sos("bad.toml", &format!("learned_model = \"{}\"\n", s(&junk)));
+    let args = eval(&bad, "learned");
+    fails(
+        &args.iter().map(String::as_str).collect::<Vec<_>>(),
+        &["sos.learned_model", "junk.json"],
+    );
+}

@@ -11,6 +11,8 @@ use me_env::Dataset;
 use me_report::augment::AugmentConfig;
 use me_report::nav_analysis::{run, NavScoreReport};
 use me_report::plot::Scatter;
+use me_sos::learned::FitConfig;
+use me_sos::SosConfig;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Mutex;
@@ -22,8 +24,13 @@ pub enum AnalyzeCommand {
     /// nodes), score each with S_nav (Eq. 1, from the instruction's object tokens and the SOS
     /// along the trajectory) and with nDS against the ground truth, and report Pearson and
     /// Spearman correlations, how often the ground truth outscores a same-length random walk,
-    /// and the token coverage of the ground-truth paths — for each box source. Writes
-    /// nav_score.json and one scatter plot per box source (SVG) to --out.
+    /// and the token coverage of the ground-truth paths — for each box source and token
+    /// parser. Beside the paper's S_nav it compares issue 16's variants on the held-out fifth
+    /// of the scans: `ordered` (tokens aligned to nodes in order), `learned` (a small network
+    /// fitted to nDS on the other scans) and a lengths-only control; and it diagnoses the
+    /// tokens (unmatched words, categories found on the path, worst episodes). Writes
+    /// nav_score.json, one scatter plot per run (SVG) and each fitted model
+    /// (learned_<boxes>_<tokens>.json, for `sos.learned_model`) to --out.
     NavScore {
         #[command(flatten)]
         data: DataArgs,
@@ -33,9 +40,13 @@ pub enum AnalyzeCommand {
         dataset: Dataset,
         #[arg(long, default_value = "train")]
         split: String,
-        /// Box sources to compare (comma-separated): bbox, objpos.
+        /// Box sources to compare (comma-separated): bbox, objpos, objpos+occlusion.
         #[arg(long = "sources", value_delimiter = ',', default_value = "bbox,objpos")]
         sources: Vec<String>,
+        /// Token parsers to compare (comma-separated): paper (rooms give no token), rooms
+        /// (rooms read as the objects that signal them, `sos.room_objects`).
+        #[arg(long, value_delimiter = ',', default_value = "paper")]
+        tokens: Vec<String>,
         /// Augmented full trajectories per ground-truth path.
         #[arg(long, default_value_t = AugmentConfig::default().per_path)]
         per_path: usize,
@@ -93,6 +104,7 @@ pub fn run_cmd(cmd: AnalyzeCommand) -> Result<ExitCode> {
         dataset,
         split,
         sources,
+        tokens,
         per_path,
         max_nodes,
         seed,
@@ -115,17 +127,36 @@ pub fn run_cmd(cmd: AnalyzeCommand) -> Result<ExitCode> {
         max_nodes: max_nodes.max(1),
         seed,
     };
-    let mut reports = Vec::new();
+    let fit = FitConfig {
+        seed,
+        ..Default::default()
+    };
+    let mut runs = Vec::new();
     for src in &sources {
-        let config = sos.config(src)?;
+        for t in &tokens {
+            let room_objects = match t.as_str() {
+                "paper" => false,
+                "rooms" => true,
+                other => bail!("--tokens {other}: use paper or rooms"),
+            };
+            runs.push((src.clone(), t.clone(), room_objects));
+        }
+    }
+    let mut reports = Vec::new();
+    for (src, t, room_objects) in &runs {
+        let config = SosConfig {
+            room_objects: *room_objects,
+            ..sos.config(src)?
+        };
         let stats = sos.stats(&loaded, &config)?;
+        let src = &format!("{src} {t}");
         let bar = Mutex::new(indicatif::ProgressBar::hidden());
         let (report, points) = run(
             &loaded.world,
             &episodes,
             &config,
             &stats,
-            &aug,
+            (&aug, &fit),
             |label, total| {
                 let pb = indicatif::ProgressBar::new(total as u64);
                 pb.set_style(
@@ -141,10 +172,17 @@ pub fn run_cmd(cmd: AnalyzeCommand) -> Result<ExitCode> {
         )?;
         bar.lock().unwrap().finish_and_clear();
         let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.nds, p.s_nav)).collect();
+        let stem = format!("{}_{}", report.boxes, report.tokens).replace('+', "_");
         write_atomic(
-            &out.join(format!("nav_score_{src}.svg")),
+            &out.join(format!("nav_score_{stem}.svg")),
             plot(&report, &xy).as_bytes(),
         )?;
+        if let Some(m) = &report.variants.learned {
+            write_atomic(
+                &out.join(format!("learned_{stem}.json")),
+                m.to_json().as_bytes(),
+            )?;
+        }
         reports.push(report);
     }
     let doc = serde_json::json!({
@@ -161,6 +199,7 @@ pub fn run_cmd(cmd: AnalyzeCommand) -> Result<ExitCode> {
     }
     let header = [
         "boxes",
+        "tokens",
         "episodes",
         "left out",
         "tokens/ep",
@@ -179,6 +218,7 @@ pub fn run_cmd(cmd: AnalyzeCommand) -> Result<ExitCode> {
         .map(|r| {
             vec![
                 r.boxes.clone(),
+                r.tokens.clone(),
                 r.episodes.to_string(),
                 r.episodes_without_tokens.to_string(),
                 format!("{:.2}", r.mean_tokens),
@@ -202,6 +242,96 @@ pub fn run_cmd(cmd: AnalyzeCommand) -> Result<ExitCode> {
         aug.max_nodes
     );
     print!("{}", crate::table::render(&header, &rows));
+    print_variants(&reports);
+    print_diagnosis(&reports);
     println!("wrote {}", out.join("nav_score.json").display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// The variants of every run on its held-out scans, one row each.
+fn print_variants(reports: &[NavScoreReport]) {
+    let header = [
+        "boxes",
+        "tokens",
+        "score",
+        "Pearson",
+        "Spearman",
+        "Pearson 2+",
+        "within length",
+        "within episode",
+        "GT > random",
+        "ties",
+    ];
+    let rows: Vec<Vec<String>> = reports
+        .iter()
+        .flat_map(|r| {
+            r.variants.rows.iter().map(|v| {
+                vec![
+                    r.boxes.clone(),
+                    r.tokens.clone(),
+                    v.score.clone(),
+                    format!("{:.3}", v.pearson),
+                    format!("{:.3}", v.spearman),
+                    format!("{:.3}", v.pearson_multi_node),
+                    format!("{:.3}", v.pearson_within_length),
+                    format!("{:.3}", v.pearson_within_episode),
+                    format!("{:.1}%", 100.0 * v.gt_beats_random),
+                    format!("{:.1}%", 100.0 * v.gt_ties_random),
+                ]
+            })
+        })
+        .collect();
+    if let Some(r) = reports.first() {
+        println!(
+            "\nVariants on the held-out fifth of the scans ({} episodes, {} trajectories; \
+             learned fitted on {} trajectories of the other scans)",
+            r.variants.held_out_episodes,
+            r.variants.held_out_trajectories,
+            r.variants.fitted_trajectories
+        );
+    }
+    print!("{}", crate::table::render(&header, &rows));
+}
+
+/// Where the instruction's tokens are found, per run, and the words no phrase consumes.
+fn print_diagnosis(reports: &[NavScoreReport]) {
+    println!();
+    for r in reports {
+        let d = &r.diagnosis;
+        let top: Vec<String> = d
+            .categories
+            .iter()
+            .take(8)
+            .map(|c| {
+                format!(
+                    "{} {} ({:.0}% on path)",
+                    c.category,
+                    c.tokens,
+                    100.0 * c.found_on_path
+                )
+            })
+            .collect();
+        println!(
+            "{} / {} tokens: {:.1}% of tokens show on their path, all of an episode's in {:.1}%; most named: {}",
+            r.boxes,
+            r.tokens,
+            100.0 * d.tokens_found_on_path,
+            100.0 * d.episodes_all_found,
+            top.join(", ")
+        );
+    }
+    if let Some(r) = reports.first() {
+        let words: Vec<String> = r
+            .diagnosis
+            .unmatched_words
+            .iter()
+            .take(25)
+            .map(|(w, n)| format!("{w} {n}"))
+            .collect();
+        println!(
+            "words no {} phrase consumes: {}",
+            r.tokens,
+            words.join(", ")
+        );
+    }
 }

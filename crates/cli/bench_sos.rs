@@ -97,7 +97,7 @@ pub fn run(
                 &eps,
                 &config,
                 &stats,
-                &AugmentConfig::default(),
+                (&AugmentConfig::default(), &Default::default()),
                 |_, _| {},
                 || {},
             )?;

@@ -26,8 +26,10 @@ pub struct EvalArgs {
     /// Comma-separated splits.
     #[arg(long, default_value = "val_seen,val_unseen")]
     pub split: String,
-    /// Exploitation policy: none, homing, jump, random, spatial, spectral, oracle, or `all`
-    /// (the paper's Table 3 layout). Default: the config's `train.exploit`.
+    /// Exploitation policies, comma-separated: none, homing, jump, random, spatial, spectral,
+    /// learned (needs `sos.learned_model`), oracle; or `all` (the paper's Table 3 layout, with
+    /// `learned` after `spectral` when the config names a model). Default: the config's
+    /// `train.exploit`.
     #[arg(long)]
     pub exploit: Option<String>,
     /// Output folder (default: `eval/` beside the checkpoint).
@@ -68,13 +70,34 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     let c = load_config(&a.config)?;
     let policies: Vec<ExploitPolicy> = match a.exploit.as_deref() {
         None => vec![c.train.exploit],
-        Some("all") => TABLE3.to_vec(),
-        Some(p) => vec![serde_json::from_value(json!(p)).map_err(|_| {
-            anyhow!(
-                "--exploit {p}: use none, homing, jump, random, spatial, spectral, oracle or all"
-            )
-        })?],
+        Some("all") => TABLE3
+            .iter()
+            .copied()
+            .flat_map(|p| match p {
+                ExploitPolicy::Spectral if c.sos.learned_model.is_some() => {
+                    vec![p, ExploitPolicy::Learned]
+                }
+                _ => vec![p],
+            })
+            .collect(),
+        Some(list) => list
+            .split(',')
+            .map(|p| {
+                serde_json::from_value(json!(p.trim())).map_err(|_| {
+                    anyhow!(
+                        "--exploit {p}: use none, homing, jump, random, spatial, spectral, \
+                         learned, oracle or all"
+                    )
+                })
+            })
+            .collect::<Result<_>>()?,
     };
+    if policies.contains(&ExploitPolicy::Learned) && c.sos.learned_model.is_none() {
+        return Err(anyhow!(
+            "--exploit learned needs sos.learned_model in {} (a model written by `analyze nav-score`)",
+            a.config.config.display()
+        ));
+    }
     if !a.checkpoint.is_file() {
         return Err(anyhow!("{}: no such checkpoint", a.checkpoint.display()));
     }

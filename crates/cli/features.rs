@@ -21,8 +21,9 @@ use std::process::ExitCode;
 /// The SOS knobs every SOS command shares.
 #[derive(clap::Args, Clone, Debug)]
 pub struct SosArgs {
-    /// Box source: bbox (REVERIE BBox/ annotations) or objpos (every object of objpos.json
-    /// within --radius, placed by direction, sized by distance; ignores occlusion).
+    /// Box source: bbox (REVERIE BBox/ annotations), objpos (every object of objpos.json
+    /// within --radius, placed by direction, sized by distance; ignores occlusion), or
+    /// objpos+occlusion (the same without the objects the graph puts behind a wall).
     #[arg(long, default_value = "bbox")]
     pub boxes: String,
     /// objpos: objects within this many metres.
@@ -42,15 +43,17 @@ pub struct SosArgs {
 
 impl SosArgs {
     pub fn config(&self, boxes: &str) -> Result<SosConfig> {
-        let boxes = match boxes {
-            "bbox" => BoxSource::Bbox,
-            "objpos" => BoxSource::Objpos,
-            other => bail!("unknown box source `{other}`: use bbox or objpos"),
+        let (boxes, occlusion) = match boxes {
+            "bbox" => (BoxSource::Bbox, false),
+            "objpos" => (BoxSource::Objpos, false),
+            "objpos+occlusion" => (BoxSource::Objpos, true),
+            other => bail!("unknown box source `{other}`: use bbox, objpos or objpos+occlusion"),
         };
         let c = SosConfig {
             downsample: self.downsample,
             eta: self.eta,
             boxes,
+            occlusion,
             objpos_radius: self.radius,
             ..Default::default()
         };

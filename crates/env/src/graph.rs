@@ -169,6 +169,13 @@ impl NavGraph {
         self.viewpoints[node].position
     }
 
+    /// The node nearest a point (straight line); `None` for an empty graph.
+    pub fn nearest(&self, point: [f64; 3]) -> Option<usize> {
+        (0..self.len()).min_by(|&a, &b| {
+            distance(self.position(a), point).total_cmp(&distance(self.position(b), point))
+        })
+    }
+
     pub fn neighbors(&self, node: usize) -> impl Iterator<Item = usize> + '_ {
         self.graph
             .neighbors(NodeIndex::new(node))

@@ -94,9 +94,7 @@ fn placed_objects<'a>(ann: &'a Annotations, g: &NavGraph, scan: &str) -> Vec<Pla
         .into_iter()
         .filter_map(|(id, (name, category))| {
             let &position = positions.get(id)?;
-            let anchor = (0..g.len()).min_by(|&a, &b| {
-                distance(g.position(a), position).total_cmp(&distance(g.position(b), position))
-            })?;
+            let anchor = g.nearest(position)?;
             Some(Placed {
                 id,
                 name,

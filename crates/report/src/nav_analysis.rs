@@ -5,11 +5,15 @@
 //! correlated.
 
 use crate::augment::{augment, prefixes, random_walk, AugmentConfig};
+use crate::nav_diagnosis::{diagnose, Diagnosis};
+use crate::nav_variants::compare;
 use me_env::baselines::id_hash;
 use me_env::metrics::nds;
 use me_env::{Episode, NavGraph};
+use me_sos::learned::trajectory_features;
+use me_sos::learned::FitConfig;
 use me_sos::stats::{pearson, spearman};
-use me_sos::{navigation_score, Sos};
+use me_sos::Sos;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -36,6 +40,21 @@ pub struct Point {
     pub nodes: usize,
     pub nds: f64,
     pub s_nav: f64,
+    /// What the variants score it by ([`me_sos::learned::FEATURES`]; `[0]` is `s_nav`).
+    #[serde(skip)]
+    pub features: [f32; 12],
+    /// Its scan is in the held-out fifth ([`held_out`]).
+    #[serde(skip)]
+    pub held_out: bool,
+    /// Index of its episode among the prepared ones.
+    #[serde(skip)]
+    pub episode: usize,
+}
+
+/// Whether a scan is in the held-out fifth the variants are compared on (a hash of its id,
+/// so the split is fixed and needs no list).
+pub fn held_out(scan: &str) -> bool {
+    id_hash(scan).is_multiple_of(5)
 }
 
 /// Per-episode outcome.
@@ -44,6 +63,10 @@ pub struct EpisodeResult {
     pub points: Vec<Point>,
     /// S_nav of the ground truth minus S_nav of a same-length random walk from the start.
     pub gt_minus_random: f64,
+    /// The features of the ground truth and of that random walk, for the variants.
+    pub gt_features: [f32; 12],
+    pub random_features: [f32; 12],
+    pub held_out: bool,
     /// Path nodes, and those whose SOS holds one of the instruction's categories.
     pub path_nodes: usize,
     pub covered_nodes: usize,
@@ -57,20 +80,28 @@ fn sos_of(p: &Prepared, nodes: &[usize], zero: &Sos) -> Vec<Sos> {
 }
 
 /// Scores the augmented trajectories of one episode.
-pub fn score_episode(p: &Prepared, cfg: &AugmentConfig, zero: &Sos) -> EpisodeResult {
+pub fn score_episode(p: &Prepared, index: usize, cfg: &AugmentConfig, zero: &Sos) -> EpisodeResult {
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ id_hash(&p.episode.instr_id));
     let full = augment(p.graph, &p.path, cfg, &mut rng);
+    let held = held_out(&p.episode.scan);
+    let features = |q: &[usize]| trajectory_features(&p.references, &sos_of(p, q, zero));
     let points = prefixes(&full)
         .iter()
-        .map(|q| Point {
-            nodes: q.len(),
-            nds: nds(p.graph, &p.path, q, D_SUCCESS),
-            s_nav: navigation_score(&p.references, &sos_of(p, q, zero)) as f64,
+        .map(|q| {
+            let f = features(q);
+            Point {
+                nodes: q.len(),
+                nds: nds(p.graph, &p.path, q, D_SUCCESS),
+                s_nav: f[0] as f64,
+                features: f,
+                held_out: held,
+                episode: index,
+            }
         })
         .collect();
     let walk = random_walk(p.graph, p.path[0], p.path.len(), &mut rng);
-    let gt = navigation_score(&p.references, &sos_of(p, &p.path, zero)) as f64;
-    let rand = navigation_score(&p.references, &sos_of(p, &walk, zero)) as f64;
+    let (gt_features, random_features) = (features(&p.path), features(&walk));
+    let (gt, rand) = (gt_features[0] as f64, random_features[0] as f64);
     let covered = p
         .path
         .iter()
@@ -85,6 +116,9 @@ pub fn score_episode(p: &Prepared, cfg: &AugmentConfig, zero: &Sos) -> EpisodeRe
     EpisodeResult {
         points,
         gt_minus_random: gt - rand,
+        gt_features,
+        random_features,
+        held_out: held,
         path_nodes: p.path.len(),
         covered_nodes: covered,
     }
@@ -94,6 +128,7 @@ pub fn score_episode(p: &Prepared, cfg: &AugmentConfig, zero: &Sos) -> EpisodeRe
 #[derive(Debug, Clone, Serialize)]
 pub struct NavScoreReport {
     pub boxes: String,
+    pub tokens: String,
     pub episodes: usize,
     /// Episodes left out because fewer than two of their tokens have a reference (S_nav is 0
     /// by definition then).
@@ -116,23 +151,38 @@ pub struct NavScoreReport {
     pub token_coverage: f64,
     pub seconds: f64,
     pub trajectories_per_second: f64,
+    /// The paper's score and issue 16's variants, compared on the held-out scans.
+    pub variants: crate::nav_variants::Variants,
+    /// What the instruction's tokens find along the ground truth.
+    pub diagnosis: crate::nav_diagnosis::Diagnosis,
 }
 
-/// Scores every prepared episode in parallel and summarises.
+/// What one analysis is run with, besides its episodes.
+pub struct Analysis {
+    /// The box source's label (`bbox`, `objpos`, `objpos+occlusion`).
+    pub boxes: String,
+    /// The token parser's label (`paper`, `rooms`).
+    pub tokens: String,
+    pub augment: AugmentConfig,
+    pub fit: FitConfig,
+    /// The zero SOS of a node with no spectrum.
+    pub zero: Sos,
+}
+
+/// Scores every prepared episode in parallel and summarises; `skipped` episodes were left
+/// out (fewer than two tokens), `mean_tokens` is over all of them.
 pub fn analyze(
-    boxes: &str,
+    a: &Analysis,
     prepared: &[Prepared],
-    skipped_episodes: usize,
-    mean_tokens: f64,
-    cfg: &AugmentConfig,
-    zero: &Sos,
+    (skipped_episodes, mean_tokens): (usize, f64),
     tick: impl Fn() + Sync,
-) -> (NavScoreReport, Vec<Point>) {
+) -> (NavScoreReport, Vec<Point>, Vec<EpisodeResult>) {
     let t0 = std::time::Instant::now();
     let results: Vec<EpisodeResult> = prepared
         .par_iter()
-        .map(|p| {
-            let r = score_episode(p, cfg, zero);
+        .enumerate()
+        .map(|(i, p)| {
+            let r = score_episode(p, i, &a.augment, &a.zero);
             tick();
             r
         })
@@ -164,8 +214,15 @@ pub fn analyze(
     let n = results.len().max(1) as f64;
     let path_nodes: usize = results.iter().map(|r| r.path_nodes).sum();
     let covered: usize = results.iter().map(|r| r.covered_nodes).sum();
+    let variants = compare(
+        &results,
+        &points,
+        &a.fit,
+        &format!("{} boxes, {} tokens", a.boxes, a.tokens),
+    );
     let report = NavScoreReport {
-        boxes: boxes.to_string(),
+        boxes: a.boxes.clone(),
+        tokens: a.tokens.clone(),
         episodes: results.len(),
         episodes_without_tokens: skipped_episodes,
         mean_tokens,
@@ -180,8 +237,10 @@ pub fn analyze(
         token_coverage: covered as f64 / path_nodes.max(1) as f64,
         seconds,
         trajectories_per_second: points.len() as f64 / seconds.max(1e-9),
+        variants,
+        diagnosis: Diagnosis::default(),
     };
-    (report, points)
+    (report, points, results)
 }
 
 /// Builds the prepared episodes of a split: object tokens with references (episodes with
@@ -236,15 +295,16 @@ pub fn prepare<'a>(
     (out, skipped, mean)
 }
 
-/// The whole analysis for one box source: spectra of every viewpoint of the episodes' scans,
-/// reference SOS of every category, object tokens, then [`analyze`]. `phase(label, total)`
-/// announces each parallel phase and `tick` counts its items (for progress bars).
+/// The whole analysis for one box source and token parser (both in `config`): spectra of
+/// every viewpoint of the episodes' scans, reference SOS of every category, object tokens,
+/// then [`analyze`] and the diagnosis. `phase(label, total)` announces each parallel phase
+/// and `tick` counts its items (for progress bars).
 pub fn run(
     world: &me_env::World,
     episodes: &[Episode],
     config: &me_sos::SosConfig,
     stats: &me_sos::SosStats,
-    cfg: &AugmentConfig,
+    (augment, fit): (&AugmentConfig, &FitConfig),
     phase: impl Fn(&str, usize),
     tick: impl Fn() + Sync,
 ) -> Result<(NavScoreReport, Vec<Point>), me_sos::InvalidConfig> {
@@ -264,22 +324,36 @@ pub fn run(
     let references: Vec<Option<Sos>> = (0..=40u8)
         .map(|k| me_sos::reference_sos(k, stats, config.reference, &mut ex))
         .collect();
-    let vocab = object_vocab(world);
+    let vocab = object_vocab(world, config);
     let (prepared, left_out, mean_tokens) =
         prepare(episodes, world, &spectra, &references, &vocab, config);
     phase("trajectories", prepared.len());
-    let zero = Sos::zeros(config.rows().len(), config.eta);
-    let boxes = serde_json::to_value(config.boxes)
+    let a = Analysis {
+        boxes: box_label(config),
+        tokens: if config.room_objects {
+            "rooms"
+        } else {
+            "paper"
+        }
+        .to_string(),
+        augment: augment.clone(),
+        fit: fit.clone(),
+        zero: Sos::zeros(config.rows().len(), config.eta),
+    };
+    let (mut report, points, results) = analyze(&a, &prepared, (left_out, mean_tokens), tick);
+    report.diagnosis = diagnose(episodes, &prepared, &results, &vocab, config);
+    Ok((report, points))
+}
+
+/// `bbox`, `objpos` or `objpos+occlusion`.
+pub fn box_label(config: &me_sos::SosConfig) -> String {
+    let name = serde_json::to_value(config.boxes)
         .ok()
         .and_then(|v| v.as_str().map(String::from))
         .unwrap_or_default();
-    Ok(analyze(
-        &boxes,
-        &prepared,
-        left_out,
-        mean_tokens,
-        cfg,
-        &zero,
-        tick,
-    ))
+    if config.boxes == me_sos::BoxSource::Objpos && config.occlusion {
+        format!("{name}+occlusion")
+    } else {
+        name
+    }
 }

@@ -3,6 +3,7 @@
 
 use me_env::geometry::{distance, elevation_of, heading_of, sub};
 use me_env::objects::ObjectAnnot;
+use me_env::scene_objects::{in_sight, ObjposConfig};
 use me_env::World;
 use me_sos::pano::{view_box_to_pano, PanoRect};
 use me_sos::reference::StatsBuilder;
@@ -72,6 +73,8 @@ pub struct SpectrumMaker<'a> {
     stats: &'a SosStats,
     /// scan -> object id -> mpcat40 category, from the BBox entries (objpos has no names).
     categories: HashMap<&'a str, HashMap<&'a str, u8>>,
+    /// scan -> object id -> the graph node nearest the object (`sos.occlusion` only).
+    anchors: HashMap<&'a str, HashMap<&'a str, usize>>,
     /// Cloned per thread (the FFT plans are shared).
     extractor: SosExtractor,
 }
@@ -95,11 +98,26 @@ impl<'a> SpectrumMaker<'a> {
                 }
             }
         }
+        let mut anchors = HashMap::new();
+        if config.boxes == BoxSource::Objpos && config.occlusion {
+            for (scan, ids) in &categories {
+                let (Ok(g), Some(pos)) = (world.graph(scan), world.annotations.objpos.get(*scan))
+                else {
+                    continue;
+                };
+                let m: HashMap<&str, usize> = ids
+                    .keys()
+                    .filter_map(|&id| Some((id, g.nearest(*pos.get(id)?)?)))
+                    .collect();
+                anchors.insert(*scan, m);
+            }
+        }
         Ok(SpectrumMaker {
             world,
             config: config.clone(),
             stats,
             categories,
+            anchors,
             extractor,
         })
     }
@@ -152,25 +170,30 @@ impl<'a> SpectrumMaker<'a> {
 
     /// `objpos` boxes: every object within `objpos_radius` metres, centred on its direction,
     /// of its category's median panorama size scaled by (median distance / distance).
-    /// Occlusion is ignored: an object behind a wall counts as seen.
+    /// Without `sos.occlusion` an object behind a wall counts as seen; with it, objects that
+    /// fail the graph's walk test ([`in_sight`]) are dropped.
     fn objpos_rects(&self, scan: &str, vp: &str) -> (Vec<Vec<PanoRect>>, Skipped) {
         let c = &self.config;
         let (w, h) = (c.width() as f64, c.height() as f64);
         let mut rects = vec![Vec::new(); c.rows().len()];
         let mut skipped = Skipped::default();
-        let here = self
-            .world
-            .graph(scan)
-            .ok()
-            .and_then(|g| g.node(vp).map(|n| g.viewpoints[n].position));
+        let graph = self.world.graph(scan).ok();
+        let node = graph.and_then(|g| g.node(vp));
+        let here = graph.zip(node).map(|(g, n)| g.viewpoints[n].position);
         let (Some(here), Some(objects)) = (here, self.world.annotations.objpos.get(scan)) else {
             return (rects, skipped);
         };
         let names = self.categories.get(scan);
+        let anchors = self.anchors.get(scan);
+        let sight = ObjposConfig::default();
+        let hidden = |id: &str| match (graph, node, anchors.and_then(|a| a.get(id))) {
+            (Some(g), Some(n), Some(&a)) => !in_sight(g, n, a, &sight),
+            _ => false,
+        };
         let cell = w / me_sos::config::PANO_WIDTH as f64;
         for (id, &pos) in objects {
             let d = distance(here, pos);
-            if d > c.objpos_radius || d < 1e-6 {
+            if d > c.objpos_radius || d < 1e-6 || (c.occlusion && hidden(id)) {
                 continue;
             }
             let category = names.and_then(|m| m.get(id.as_str())).copied().unwrap_or(0);
@@ -227,8 +250,9 @@ impl<'a> SpectrumMaker<'a> {
 }
 
 /// The object-token vocabulary of a world: every raw name of its category map plus the 40
-/// mpcat40 names (`chest_of_drawers` read as "chest of drawers").
-pub fn object_vocab(world: &World) -> me_sos::ObjectVocab {
+/// mpcat40 names (`chest_of_drawers` read as "chest of drawers"); with `sos.room_objects`,
+/// rooms read as the objects that signal them.
+pub fn object_vocab(world: &World, config: &SosConfig) -> me_sos::ObjectVocab {
     let names: Vec<(String, u8)> = me_env::categories::MPCAT40
         .iter()
         .enumerate()
@@ -236,11 +260,16 @@ pub fn object_vocab(world: &World) -> me_sos::ObjectVocab {
         .map(|(i, n)| (n.replace('_', " "), i as u8))
         .collect();
     let pairs = world.categories.pairs();
-    me_sos::ObjectVocab::new(
+    let vocab = me_sos::ObjectVocab::new(
         pairs
             .into_iter()
             .chain(names.iter().map(|(n, k)| (n.as_str(), *k))),
-    )
+    );
+    if config.room_objects {
+        vocab.with_room_objects(me_env::categories::category_index)
+    } else {
+        vocab
+    }
 }
 
 /// The SOS of every node of each scan (`None` where the source has nothing), indexed like

@@ -31,6 +31,31 @@ pub struct SosConfig {
     pub objpos_radius: f64,
     /// How object tokens' reference SOS are made.
     pub reference: ReferenceKind,
+    /// `objpos` boxes: drop objects the graph says are behind a wall (the walk test of
+    /// `me_env::scene_objects::in_sight`). The paper has no occlusion: default `false`.
+    pub occlusion: bool,
+    /// Object tokens: also read room words as the objects that signal them ("bathroom" ->
+    /// toilet; [`crate::tokens::ROOM_OBJECTS`]). The paper's parser does not: default `false`.
+    pub room_objects: bool,
+    /// The trajectory score the `spectral` policy ranks local goals by.
+    pub score: ScoreKind,
+    /// The fitted model of the `learned` policy (`analyze nav-score` writes one), if any.
+    pub learned_model: Option<std::path::PathBuf>,
+    /// `learned` exploitation returns to a node only when the model predicts its path's nDS
+    /// above that of the path to the agent's node by this much; unset, it always returns
+    /// (like `spectral`).
+    pub learned_margin: Option<f64>,
+}
+
+/// Which trajectory score `spectral` uses (`sos.score`); issue 16's variants beside Eq. (1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ScoreKind {
+    /// The paper's `S_nav`, Eq. (1).
+    #[default]
+    Paper,
+    /// [`crate::navigation::ordered_navigation_score`]: tokens aligned to nodes in order.
+    Ordered,
 }
 
 /// Where the boxes of a viewpoint come from (`sos.boxes`).
@@ -56,6 +81,11 @@ impl Default for SosConfig {
             boxes: BoxSource::Bbox,
             objpos_radius: 5.0,
             reference: ReferenceKind::Fft,
+            occlusion: false,
+            room_objects: false,
+            score: ScoreKind::Paper,
+            learned_model: None,
+            learned_margin: None,
         }
     }
 }
@@ -114,6 +144,19 @@ impl SosConfig {
             return Err(format!(
                 "sos.categories: {c} is not an mpcat40 index 1..=40"
             ));
+        }
+        if self.learned_margin.is_some_and(|m| !m.is_finite()) {
+            return Err("sos.learned_margin must be a finite number".to_string());
+        }
+        if self.learned_margin.is_some() && self.learned_model.is_none() {
+            return Err("sos.learned_margin needs sos.learned_model (the model it gates)".into());
+        }
+        if self.occlusion && self.boxes != BoxSource::Objpos {
+            return Err(
+                "sos.occlusion = true needs sos.boxes = \"objpos\" (BBox boxes are \
+                        what the camera saw)"
+                    .into(),
+            );
         }
         if self.objpos_radius.is_nan() || self.objpos_radius <= 0.0 {
             return Err(format!(

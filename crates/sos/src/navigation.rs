@@ -69,6 +69,56 @@ pub fn navigation_score(reference: &[Sos], trajectory: &[Sos]) -> f32 {
     (num / denom) as f32
 }
 
+/// `cos(d_i, s_j)` for every token `i` (rows) and node `j` (columns); 0 against a zero vector.
+pub fn cosine_matrix(reference: &[Sos], trajectory: &[Sos]) -> Vec<Vec<f64>> {
+    let norm = |v: &[f32]| dot(v, v).sqrt();
+    let ns: Vec<f64> = trajectory.iter().map(|s| norm(&s.data)).collect();
+    reference
+        .iter()
+        .map(|d| {
+            let nd = norm(&d.data);
+            trajectory
+                .iter()
+                .zip(&ns)
+                .map(|(s, &n)| {
+                    if nd == 0.0 || n == 0.0 {
+                        0.0
+                    } else {
+                        dot(&d.data, &s.data) / (nd * n)
+                    }
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The order-aware variant of `S_nav` (issue 16, variant c): the tokens are matched to the
+/// trajectory's nodes in instruction order, each at a node no earlier than the previous
+/// token's, and the score is the mean cosine `cos(d_i, s_j)` of the best such matching
+/// (dynamic programming over tokens and nodes).
+///
+/// Eq. (1) is unchanged by reordering the nodes; this is not: a trajectory that shows the
+/// tokens' objects in the order the instruction names them scores higher than one that shows
+/// them backwards, and a prefix that stops before the later tokens loses their share. Nodes
+/// that match nothing cost nothing (detours are not penalised). 0 when either side is empty.
+pub fn ordered_navigation_score(reference: &[Sos], trajectory: &[Sos]) -> f32 {
+    if reference.is_empty() || trajectory.is_empty() {
+        return 0.0;
+    }
+    let c = cosine_matrix(reference, trajectory);
+    let t = trajectory.len();
+    // best[j]: the best sum of the tokens so far with the last one matched at a node <= j.
+    let mut best = vec![0.0f64; t];
+    for row in &c {
+        let mut run = f64::NEG_INFINITY;
+        for j in 0..t {
+            run = run.max(best[j] + row[j]);
+            best[j] = run;
+        }
+    }
+    (best[t - 1] / reference.len() as f64) as f32
+}
+
 /// The `(t, i)` similarity matrix of Fig. 5: `d_i . s_t` for every node `t` and token `i`.
 pub fn similarity_matrix(reference: &[Sos], trajectory: &[Sos]) -> Vec<Vec<f32>> {
     trajectory

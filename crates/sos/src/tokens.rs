@@ -61,6 +61,36 @@ pub const ROOM_WORDS: &[&str] = &[
     "washroom",
 ];
 
+/// Rooms read as the object that most signals them (`sos.room_objects`, issue 16 variant a):
+/// the paper's parser drops room words, yet R2R instructions name rooms about as often as
+/// objects ("walk into the bathroom"). Rooms without one telling object (hallway, office) stay
+/// without a token.
+pub const ROOM_OBJECTS: &[(&str, &str)] = &[
+    ("kitchen", "counter"),
+    ("pantry", "shelving"),
+    ("bathroom", "toilet"),
+    ("restroom", "toilet"),
+    ("rest room", "toilet"),
+    ("powder room", "toilet"),
+    ("washroom", "toilet"),
+    ("bedroom", "bed"),
+    ("nursery", "bed"),
+    ("living room", "sofa"),
+    ("family room", "sofa"),
+    ("sitting room", "sofa"),
+    ("tv room", "tv_monitor"),
+    ("media room", "tv_monitor"),
+    ("lounge", "sofa"),
+    ("den", "sofa"),
+    ("dining room", "table"),
+    ("laundry room", "appliances"),
+    ("gym", "gym_equipment"),
+    ("library", "shelving"),
+    ("balcony", "railing"),
+    ("porch", "railing"),
+    ("deck", "railing"),
+];
+
 /// Words the category mapping knows as objects but instructions mostly use as directions,
 /// numbers or materials; ignored when they stand alone ("glass door" still matches).
 pub const NOT_OBJECTS: &[&str] = &[
@@ -98,6 +128,8 @@ pub struct ObjectVocab {
     phrases: HashMap<String, u8>,
     rooms: HashSet<String>,
     not_objects: HashSet<String>,
+    /// Room -> mpcat40 index, when rooms are read as objects ([`ROOM_OBJECTS`]).
+    room_objects: HashMap<String, u8>,
     max_words: usize,
 }
 
@@ -152,8 +184,19 @@ impl ObjectVocab {
             phrases,
             rooms: ROOM_WORDS.iter().map(|s| s.to_string()).collect(),
             not_objects: NOT_OBJECTS.iter().map(|s| s.to_string()).collect(),
+            room_objects: HashMap::new(),
             max_words,
         }
+    }
+
+    /// The same vocabulary, reading rooms as the objects that signal them ([`ROOM_OBJECTS`],
+    /// `category` maps the object names to mpcat40 indices).
+    pub fn with_room_objects(mut self, category: impl Fn(&str) -> Option<u8>) -> Self {
+        self.room_objects = ROOM_OBJECTS
+            .iter()
+            .filter_map(|&(room, object)| Some((room.to_string(), category(object)?)))
+            .collect();
+        self
     }
 
     pub fn len(&self) -> usize {
@@ -175,7 +218,10 @@ impl ObjectVocab {
             };
             // A room wins over a mapping row of the same words ("bathroom" is misc there).
             if self.rooms.contains(&p) {
-                return (None, true);
+                return match self.room_objects.get(&p) {
+                    Some(&k) => (Some((k, p)), true),
+                    None => (None, true),
+                };
             }
             if ws.len() == 1 && self.not_objects.contains(&p) {
                 continue;
@@ -209,6 +255,28 @@ impl ObjectVocab {
             }
             i += step;
         }
+    }
+
+    /// The words of an instruction that no object or room phrase consumes, in order (the
+    /// token-coverage diagnosis of issue 16: which nouns the parser misses).
+    pub fn unmatched_words(&self, instruction: &str) -> Vec<String> {
+        let ws = words(instruction);
+        let mut out = Vec::new();
+        let mut i = 0;
+        while i < ws.len() {
+            let hit = (1..=self.max_words.min(ws.len() - i)).rev().find(|&n| {
+                let (obj, room) = self.lookup(&ws[i..i + n]);
+                obj.is_some() || room
+            });
+            match hit {
+                Some(n) => i += n,
+                None => {
+                    out.push(ws[i].clone());
+                    i += 1;
+                }
+            }
+        }
+        out
     }
 
     /// The object tokens of an instruction; empty when it names no object (the navigation

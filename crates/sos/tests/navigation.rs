@@ -96,3 +96,27 @@ fn the_score_ignores_node_order_like_the_equation() {
     let rev = [t[2].clone(), t[1].clone(), t[0].clone()];
     assert!((navigation_score(&w, &t) - navigation_score(&w, &rev)).abs() < 1e-6);
 }
+
+#[test]
+fn the_ordered_score_follows_the_token_order() {
+    use me_sos::ordered_navigation_score as ordered;
+    let a = v(&[1.0, 0.0]);
+    let b = v(&[0.0, 1.0]);
+    let none = v(&[0.0, 0.0]);
+    let refs = [a.clone(), b.clone()];
+    // In order: each token at its own node, mean cosine 1.
+    assert_eq!(ordered(&refs, &[a.clone(), b.clone()]), 1.0);
+    // Reversed: a matching in order keeps one of the two (a at node 1 and b after it, at a
+    // node that shows nothing of b; or b at node 0 with a at node 0): (1 + 0) / 2.
+    assert_eq!(ordered(&refs, &[b.clone(), a.clone()]), 0.5);
+    // Eq. (1) cannot tell the two orders apart.
+    assert_eq!(
+        navigation_score(&refs, &[a.clone(), b.clone()]),
+        navigation_score(&refs, &[b.clone(), a.clone()])
+    );
+    // A node between them that matches nothing costs nothing.
+    assert_eq!(ordered(&refs, &[a.clone(), none.clone(), b.clone()]), 1.0);
+    // A prefix that stops before b loses b's share.
+    assert_eq!(ordered(&refs, std::slice::from_ref(&a)), 0.5);
+    assert_eq!(ordered(&[], &[a]), 0.0);
+}

@@ -178,3 +178,28 @@ fn no_object_words_gives_no_tokens() {
         .object_tokens("the void thing", TokenOrder::Appearance)
         .is_empty());
 }
+
+#[test]
+fn rooms_read_as_their_objects_only_when_asked() {
+    // mpcat40 indices of the signal objects this instruction needs; other rooms get none.
+    let cat = |n: &str| match n {
+        "counter" => Some(26),
+        "toilet" => Some(18),
+        "bed" => Some(11),
+        _ => None,
+    };
+    let text = "Leave the bedrooms, walk through the kitchen past the sink into the bathroom.";
+    for v in vocabs() {
+        assert_eq!(cats(&v, text, TokenOrder::Appearance), vec![k("sink")]);
+        let rooms = v.with_room_objects(cat);
+        assert_eq!(
+            cats(&rooms, text, TokenOrder::Appearance),
+            vec![11, 26, k("sink"), 18]
+        );
+        // Every word is consumed but the verbs and function words.
+        assert_eq!(
+            rooms.unmatched_words(text),
+            ["leave", "the", "walk", "through", "the", "past", "the", "into", "the"]
+        );
+    }
+}

@@ -184,6 +184,7 @@ impl Looper<'_> {
                 chosen: &x.walk.chosen,
                 goals: &x.info.goals,
                 explore: &explore,
+                scorer: self.x.opts.scorer,
             };
             if let Some(lg) = local_goal(exploit, &ctx, rng) {
                 return Choice::Exploit {

@@ -59,6 +59,7 @@ pub fn evaluate(
         names: setup.names.as_deref(),
         words: setup.match_words.as_deref(),
         feature_dropout: 0.0,
+        scorer: setup.scorer(),
     };
     // Every instruction of the split, encoded in calls of equal-length instructions.
     let all: Vec<&[u32]> = infos.iter().map(|i| i.tokens.as_slice()).collect();

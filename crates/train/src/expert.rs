@@ -29,21 +29,12 @@ pub fn teacher_token(g: &NavGraph, tokens: &MapTokens, current: usize, goals: &[
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::TopoMap;
     use me_env::fixtures::line_graph;
 
     #[test]
     fn heads_for_the_goal_and_stops_there() {
         let g = line_graph();
-        let mut m = TopoMap::new(1);
-        m.visit(&g, 0, 0, &[0.0], &[(1, 0, &[0.0])]);
-        m.visit(
-            &g,
-            1,
-            1,
-            &[0.0],
-            &[(0, 0, &[0.0]), (2, 1, &[0.0]), (5, 2, &[0.0])],
-        );
+        let m = crate::map::walked_two_nodes(&g);
         let t = m.tokens(&g, 1, 0.0, 32);
         // Tokens: stop, n0, n1 (visited), n2, n5. Goal n4: go north to n2.
         assert_eq!(t.nodes[teacher_token(&g, &t, 1, &[4])], Some(2));

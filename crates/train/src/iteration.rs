@@ -138,6 +138,7 @@ impl ShardRun<'_> {
                 names: s.names.as_deref(),
                 words: s.match_words.as_deref(),
                 feature_dropout: t.feature_dropout,
+                scorer: s.scorer(),
             },
             device: &self.inner,
         };

@@ -290,6 +290,22 @@ impl TopoMap {
     }
 }
 
+/// The map of the exploitation and expert tests: the agent walked n0 -> n1 of
+/// `me_env::fixtures::line_graph`, so n2 (north) and n5 (the east spur) are its frontier.
+#[cfg(test)]
+pub(crate) fn walked_two_nodes(g: &NavGraph) -> TopoMap {
+    let mut m = TopoMap::new(1);
+    m.visit(g, 0, 0, &[0.0], &[(1, 0, &[0.0])]);
+    m.visit(
+        g,
+        1,
+        1,
+        &[0.0],
+        &[(0, 0, &[0.0]), (2, 1, &[0.0]), (5, 2, &[0.0])],
+    );
+    m
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

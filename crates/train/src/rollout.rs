@@ -8,7 +8,7 @@
 
 use crate::decide::Deciders;
 use crate::error::Result;
-use crate::exploit::ExploitPolicy;
+use crate::exploit::{ExploitPolicy, PathScorer};
 use crate::grounding::NodeObjects;
 use crate::language::WordCache;
 use crate::map::MapTokens;
@@ -58,6 +58,8 @@ pub struct RolloutOptions<'a> {
     /// by `1 / (1 - p)` (EnvDrop, Tan et al. 2019: an agent then cannot lean on a scan's
     /// exact object layout, which it would memorise on the seen scans).
     pub feature_dropout: f64,
+    /// The path score of the `spectral` and `learned` policies.
+    pub scorer: PathScorer<'a>,
 }
 
 /// Per episode, a mask over the `f` feature channels (see [`RolloutOptions::feature_dropout`]);

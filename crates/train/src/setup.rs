@@ -4,6 +4,7 @@
 
 use crate::config::{FeatureKind, ModelSize, RunConfig, WorldKind, NAMED_NEEDS_MINILM};
 use crate::error::{Result, TrainError};
+use crate::exploit::PathScorer;
 use crate::grounding::soon_target;
 use crate::object_names::TextEmbedder;
 use me_env::episode::{SoonBox, Target};
@@ -18,6 +19,7 @@ use me_model::layer::Activation;
 use me_model::tokenizer::InstructionTokenizer;
 use me_model::AgentConfig;
 use me_report::spectra::{build_stats, node_spectra, object_vocab, NodeSpectra, SpectrumMaker};
+use me_sos::learned::LearnedScore;
 use me_sos::{ObjectVocab, Sos, TokenOrder};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -42,6 +44,8 @@ pub struct Setup {
     /// Instruction-word embeddings for the grounding head's per-object match: with
     /// `data.word_match` on a data set that grounds (REVERIE, SOON).
     pub match_words: Option<Arc<NameEmbeddings>>,
+    /// The fitted path score of the `learned` policy (`sos.learned_model`).
+    pub learned: Option<LearnedScore>,
 }
 
 /// What the agent loop needs of an episode besides its observations.
@@ -248,7 +252,14 @@ impl Setup {
         let references = (0..=40u8)
             .map(|k| me_sos::reference_sos(k, &stats, config.sos.reference, &mut ex))
             .collect();
-        let vocab = object_vocab(world);
+        let vocab = object_vocab(world, &config.sos);
+        let learned = match &config.sos.learned_model {
+            Some(p) => Some(
+                LearnedScore::load(p)
+                    .map_err(|e| TrainError::Invalid(format!("sos.learned_model: {e}")))?,
+            ),
+            None => None,
+        };
         Ok(Setup {
             config,
             loaded,
@@ -262,7 +273,17 @@ impl Setup {
             pretrained,
             names,
             match_words,
+            learned,
         })
+    }
+
+    /// The path score of the `spectral` and `learned` policies.
+    pub fn scorer(&self) -> PathScorer<'_> {
+        PathScorer {
+            kind: self.config.sos.score,
+            learned: self.learned.as_ref(),
+            margin: self.config.sos.learned_margin,
+        }
     }
 
     pub fn episodes(&self, split: &str) -> Result<Vec<Episode>> {

@@ -186,6 +186,7 @@ fn batched_equals_step_by_step(setup: Setup) {
             names: setup.names.as_deref(),
             words: setup.match_words.as_deref(),
             feature_dropout: 0.0,
+            scorer: setup.scorer(),
         },
         device: &inner,
     };

@@ -189,6 +189,17 @@ mod tests {
         assert!(e.contains("configs/x.toml") && e.contains("lrr"), "{e}");
         let e = parse("[sos]\nboxes = \"lidar\"\n").unwrap_err().to_string();
         assert!(e.contains("lidar") || e.contains("boxes"), "{e}");
+        // Issue 16's keys: a score that is not one, and combinations that mean nothing.
+        let e = parse("[sos]\nscore = \"vqa\"\n").unwrap_err().to_string();
+        assert!(e.contains("vqa") || e.contains("score"), "{e}");
+        let e = parse("[sos]\nocclusion = true\n").unwrap_err().to_string();
+        assert!(e.contains("sos.occlusion"), "{e}");
+        let e = parse("[sos]\nlearned_margin = 0.1\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("sos.learned_model"), "{e}");
+        let ok = "[sos]\nboxes = \"objpos\"\nocclusion = true\nroom_objects = true\nscore = \"ordered\"\n";
+        assert!(parse(ok).is_ok());
         let e = parse("[train]\nbatch_size = \"eight\"\n")
             .unwrap_err()
             .to_string();
