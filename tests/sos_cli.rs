@@ -312,6 +312,11 @@ fn nav_score_variants_find_the_synthetic_signal_beyond_length() {
         );
         assert_eq!(model["features"].as_array().unwrap().len(), 12, "{label}");
     }
+    let chart = std::fs::read_to_string(tmp.path().join("nav_score_variants.svg")).unwrap();
+    assert!(
+        chart.contains("objpos+occlusion / rooms / learned"),
+        "{chart}"
+    );
     // Rooms give tokens only with the rooms parser.
     let tokens = |i: usize| reports[i]["mean_tokens"].as_f64().unwrap();
     assert!(

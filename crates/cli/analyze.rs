@@ -9,6 +9,7 @@ use clap::Subcommand;
 use me_env::io::write_atomic;
 use me_env::Dataset;
 use me_report::augment::AugmentConfig;
+use me_report::bars::Bars;
 use me_report::nav_analysis::{run, NavScoreReport};
 use me_report::plot::Scatter;
 use me_sos::learned::FitConfig;
@@ -25,12 +26,13 @@ pub enum AnalyzeCommand {
     /// along the trajectory) and with nDS against the ground truth, and report Pearson and
     /// Spearman correlations, how often the ground truth outscores a same-length random walk,
     /// and the token coverage of the ground-truth paths — for each box source and token
-    /// parser. Beside the paper's S_nav it compares issue 16's variants on the held-out fifth
-    /// of the scans: `ordered` (tokens aligned to nodes in order), `learned` (a small network
-    /// fitted to nDS on the other scans) and a lengths-only control; and it diagnoses the
-    /// tokens (unmatched words, categories found on the path, worst episodes). Writes
-    /// nav_score.json, one scatter plot per run (SVG) and each fitted model
-    /// (learned_<boxes>_<tokens>.json, for `sos.learned_model`) to --out.
+    /// parser. Beside the paper's S_nav it compares, on the held-out fifth of the scans,
+    /// `ordered` (tokens matched to nodes in instruction order), `learned` (a small network
+    /// fitted to nDS on the other scans) and a lengths-only control, also within equal
+    /// lengths and within episodes; and it diagnoses the tokens (unmatched words, categories
+    /// found on the path, worst episodes). Writes nav_score.json, one scatter plot per run and
+    /// a chart of all variants (SVG), and each fitted model (learned_<boxes>_<tokens>.json,
+    /// for `sos.learned_model`) to --out.
     NavScore {
         #[command(flatten)]
         data: DataArgs,
@@ -185,6 +187,10 @@ pub fn run_cmd(cmd: AnalyzeCommand) -> Result<ExitCode> {
         }
         reports.push(report);
     }
+    write_atomic(
+        &out.join("nav_score_variants.svg"),
+        variants_chart(&reports).as_bytes(),
+    )?;
     let doc = serde_json::json!({
         "dataset": dataset.name(), "split": split, "data": loaded.describe(),
         "augment": aug, "sos": sos.config("bbox")?, "reports": reports,
@@ -246,6 +252,27 @@ pub fn run_cmd(cmd: AnalyzeCommand) -> Result<ExitCode> {
     print_diagnosis(&reports);
     println!("wrote {}", out.join("nav_score.json").display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// Every run's variants side by side: Pearson, within length and within episode.
+fn variants_chart(reports: &[NavScoreReport]) -> String {
+    let rows: Vec<(String, Vec<f64>)> = reports
+        .iter()
+        .flat_map(|r| {
+            r.variants.rows.iter().map(|v| {
+                (
+                    format!("{} / {} / {}", r.boxes, r.tokens, v.score),
+                    vec![v.pearson, v.pearson_within_length, v.pearson_within_episode],
+                )
+            })
+        })
+        .collect();
+    Bars {
+        title: "Navigation scores against nDS on the held-out scans",
+        series: &["Pearson", "within length", "within episode"],
+        rows: &rows,
+    }
+    .svg()
 }
 
 /// The variants of every run on its held-out scans, one row each.

@@ -152,6 +152,10 @@ pub fn run(a: BenchTrainArgs) -> Result<ExitCode> {
         setup.config.train.max_steps,
         rayon::current_num_threads()
     );
+    println!(
+        "ndarray matrix multiply: {}",
+        me_model::blas::matmul_backend()
+    );
     let many = a
         .workers
         .unwrap_or(if setup.config.train.workers > 1 {

@@ -107,6 +107,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    me_model::blas::configure();
     let result = match cli.command {
         Command::Data { command } => data::run(command),
         Command::Train(a) => run::train_cmd(a),

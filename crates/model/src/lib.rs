@@ -12,6 +12,7 @@
 
 pub mod agent;
 pub mod attention;
+pub mod blas;
 pub mod cross;
 pub mod device;
 pub mod dropout;

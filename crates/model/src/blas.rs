@@ -1,0 +1,39 @@
+//! The ndarray backend's matrix multiply: OpenBLAS's sgemm with the `openblas` cargo feature,
+//! which the `meta-explore` binary turns on by default (Debian's `libopenblas-dev`), or burn's
+//! own kernels (`--no-default-features`). The flex backend never uses BLAS.
+//!
+//! Our parallelism is data-parallel workers, one per core, so OpenBLAS's own threads would
+//! oversubscribe the cores: measured on 2 cores, ndarray with two workers ran 12% slower with
+//! OpenBLAS's default threads than without OpenBLAS, and 12% faster with one thread per worker
+//! (README, "Measured"). [`configure`] therefore pins it to one thread unless
+//! `OPENBLAS_NUM_THREADS` says otherwise.
+
+/// What multiplies ndarray's matrices in this build, for reports.
+pub fn matmul_backend() -> String {
+    #[cfg(feature = "openblas")]
+    {
+        // SAFETY: a plain getter of OpenBLAS's global thread count.
+        let n = unsafe { openblas_get_num_threads() };
+        format!("OpenBLAS sgemm, {n} thread(s)")
+    }
+    #[cfg(not(feature = "openblas"))]
+    {
+        "burn's own kernels (built without the openblas feature)".to_string()
+    }
+}
+
+/// One OpenBLAS thread per worker unless `OPENBLAS_NUM_THREADS` is set; nothing without the
+/// `openblas` feature. Call it once, before any work.
+pub fn configure() {
+    #[cfg(feature = "openblas")]
+    if std::env::var_os("OPENBLAS_NUM_THREADS").is_none() {
+        // SAFETY: sets OpenBLAS's global thread count before any BLAS call runs.
+        unsafe { openblas_set_num_threads(1) };
+    }
+}
+
+#[cfg(feature = "openblas")]
+extern "C" {
+    fn openblas_set_num_threads(n: std::os::raw::c_int);
+    fn openblas_get_num_threads() -> std::os::raw::c_int;
+}
