@@ -1,6 +1,12 @@
-//! The ndarray backend's matrix multiply: OpenBLAS's sgemm with the `openblas` cargo feature,
-//! which the `meta-explore` binary turns on by default (Debian's `libopenblas-dev`), or burn's
-//! own kernels (`--no-default-features`). The flex backend never uses BLAS.
+//! The ndarray backend's matrix multiply: burn's own kernels (the default), or OpenBLAS's sgemm
+//! with the `openblas` cargo feature (Debian's `libopenblas-dev`; `cargo build --release
+//! --features openblas`). The flex backend never uses BLAS.
+//!
+//! Why it is not the default: OpenBLAS picks its kernels and blocking by matrix size, so an
+//! instruction encoded alone and inside a batch of five differ in the last bits, which
+//! `language::tests::an_encoding_does_not_depend_on_the_instructions_prefilled_with_it` (in
+//! `me-train`) forbids: with it, a run's numbers depend on which episodes share a batch. Use it
+//! for speed where bit-for-bit repeatability across batch compositions does not matter.
 //!
 //! Our parallelism is data-parallel workers, one per core, so OpenBLAS's own threads would
 //! oversubscribe the cores: measured on 2 cores, ndarray with two workers ran 12% slower with
@@ -18,7 +24,7 @@ pub fn matmul_backend() -> String {
     }
     #[cfg(not(feature = "openblas"))]
     {
-        "burn's own kernels (built without the openblas feature)".to_string()
+        "burn's own kernels (build with --features openblas for OpenBLAS)".to_string()
     }
 }
 
