@@ -78,3 +78,15 @@ for v in ordered_bbox rooms_occlusion rooms_occlusion_ordered learned_gated; do
         --checkpoint checkpoints/published/r2r_match/agent.safetensors \
         --split val_seen,val_unseen --exploit "$policies" --out "$OUT/nav-score-eval/$v"
 done
+# The val_seen episodes where spectral exploitation turned a success into a failure, and two of
+# them drawn (docs/figures/spectral_failure_*.svg).
+F="$OUT/spectral-failures"
+"$BIN" eval --config checkpoints/published/r2r_match/run-config.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/r2r_match/agent.safetensors \
+    --split val_seen --exploit spectral,none --out "$F/eval"
+cp checkpoints/published/r2r_match/run-config.toml "$F/config.toml"
+python3 scripts/diagnose/spectral_failures.py "$DATA" "$F/eval" > "$F/list.txt"
+for e in 1802_2 6100_0; do
+    "$BIN" viz --run "$F" --episode "$e" --exploit spectral --data-dir "$DATA" \
+        --out "$F/spectral_failure_$e.svg"
+done

@@ -552,6 +552,16 @@ fn learned_and_ordered_exploitation_run_from_a_fitted_model() {
         &args.iter().map(String::as_str).collect::<Vec<_>>(),
         &["sos.learned_model"],
     );
+    // A model fitted on the paper's tokens is refused where rooms give tokens too.
+    let other = with_sos(
+        "other.toml",
+        &format!("room_objects = true\nlearned_model = \"{}\"\n", s(&model)),
+    );
+    let args = eval(&other, "learned");
+    fails(
+        &args.iter().map(String::as_str).collect::<Vec<_>>(),
+        &["fitted on bbox boxes, paper tokens", "rooms tokens"],
+    );
     let junk = dir.path().join("junk.json");
     std::fs::write(&junk, "{\"features\": 3}").unwrap();
     let bad = with_sos("bad.toml", &format!("learned_model = \"{}\"\n", s(&junk)));

@@ -308,14 +308,25 @@ fn print_variants(reports: &[NavScoreReport]) {
             })
         })
         .collect();
-    if let Some(r) = reports.first() {
-        println!(
-            "\nVariants on the held-out fifth of the scans ({} episodes, {} trajectories; \
-             learned fitted on {} trajectories of the other scans)",
-            r.variants.held_out_episodes,
-            r.variants.held_out_trajectories,
-            r.variants.fitted_trajectories
+    println!(
+        "\nVariants on the held-out fifth of the scans (learned is fitted on the other scans):"
+    );
+    // The token parser decides which episodes have two tokens, so the counts differ by parser.
+    let mut seen = Vec::new();
+    for r in reports {
+        let v = &r.variants;
+        let key = (
+            v.held_out_episodes,
+            v.held_out_trajectories,
+            v.fitted_trajectories,
         );
+        if !seen.contains(&(r.tokens.clone(), key)) {
+            println!(
+                "  {} tokens: {} episodes, {} trajectories held out; {} fitted on",
+                r.tokens, key.0, key.1, key.2
+            );
+            seen.push((r.tokens.clone(), key));
+        }
     }
     print!("{}", crate::table::render(&header, &rows));
 }

@@ -102,7 +102,7 @@ pub fn run(
                 || {},
             )?;
             println!(
-                "S_nav: {} trajectories of {} R2R val_unseen paths in {:.2} s = {:.0} trajectories/s (with nDS)",
+                "trajectory scores (S_nav, the ordered score and the learned score's features, with nDS): {} trajectories of {} R2R val_unseen paths in {:.2} s = {:.0} trajectories/s",
                 r.trajectories, r.episodes, r.seconds, r.trajectories_per_second
             );
         }

@@ -68,30 +68,7 @@ fn policy_name(p: ExploitPolicy) -> String {
 
 pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     let c = load_config(&a.config)?;
-    let policies: Vec<ExploitPolicy> = match a.exploit.as_deref() {
-        None => vec![c.train.exploit],
-        Some("all") => TABLE3
-            .iter()
-            .copied()
-            .flat_map(|p| match p {
-                ExploitPolicy::Spectral if c.sos.learned_model.is_some() => {
-                    vec![p, ExploitPolicy::Learned]
-                }
-                _ => vec![p],
-            })
-            .collect(),
-        Some(list) => list
-            .split(',')
-            .map(|p| {
-                serde_json::from_value(json!(p.trim())).map_err(|_| {
-                    anyhow!(
-                        "--exploit {p}: use none, homing, jump, random, spatial, spectral, \
-                         learned, oracle or all"
-                    )
-                })
-            })
-            .collect::<Result<_>>()?,
-    };
+    let policies = parse_policies(a.exploit.as_deref(), &c)?;
     if policies.contains(&ExploitPolicy::Learned) && c.sos.learned_model.is_none() {
         return Err(anyhow!(
             "--exploit learned needs sos.learned_model in {} (a model written by `analyze nav-score`)",
@@ -162,6 +139,38 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--exploit`: the config's policy, a comma-separated list, or `all` (Table 3, with `learned`
+/// after `spectral` when the config names a model).
+fn parse_policies(
+    arg: Option<&str>,
+    c: &me_train::config::RunConfig,
+) -> Result<Vec<ExploitPolicy>> {
+    Ok(match arg {
+        None => vec![c.train.exploit],
+        Some("all") => TABLE3
+            .iter()
+            .copied()
+            .flat_map(|p| match p {
+                ExploitPolicy::Spectral if c.sos.learned_model.is_some() => {
+                    vec![p, ExploitPolicy::Learned]
+                }
+                _ => vec![p],
+            })
+            .collect(),
+        Some(list) => list
+            .split(',')
+            .map(|p| {
+                serde_json::from_value(json!(p.trim())).map_err(|_| {
+                    anyhow!(
+                        "--exploit {p}: use none, homing, jump, random, spatial, spectral, \
+                         learned, oracle or all"
+                    )
+                })
+            })
+            .collect::<Result<_>>()?,
+    })
 }
 
 /// One split and policy of `eval`, with real or zeroed features.

@@ -9,10 +9,10 @@
 //! for speed where bit-for-bit repeatability across batch compositions does not matter.
 //!
 //! Our parallelism is data-parallel workers, one per core, so OpenBLAS's own threads would
-//! oversubscribe the cores: measured on 2 cores, ndarray with two workers ran 12% slower with
-//! OpenBLAS's default threads than without OpenBLAS, and 12% faster with one thread per worker
-//! (README, "Measured"). [`configure`] therefore pins it to one thread unless
-//! `OPENBLAS_NUM_THREADS` says otherwise.
+//! oversubscribe the cores: measured on 2 cores (README, "Measured"), ndarray with two workers
+//! ran 247 navigation steps/s with OpenBLAS's default threads, about what it runs without
+//! OpenBLAS, and 20–30% more than without it with one thread per worker. [`configure`]
+//! therefore pins it to one thread unless `OPENBLAS_NUM_THREADS` says otherwise.
 
 /// What multiplies ndarray's matrices in this build, for reports.
 pub fn matmul_backend() -> String {

@@ -16,8 +16,9 @@ pub struct Bars<'a> {
 impl Bars<'_> {
     pub fn svg(&self) -> String {
         let k = self.series.len().max(1);
-        let (label_w, m, bar, gap) = (260.0, 30.0, 7.0, 8.0);
-        let w = 760.0;
+        // Labels such as "objpos+occlusion / rooms / lengths only (control)" fit in 360 px.
+        let (label_w, m, bar, gap) = (360.0, 30.0, 7.0, 8.0);
+        let w = 860.0;
         let row_h = bar * k as f64 + gap;
         let top = 70.0;
         let h = top + row_h * self.rows.len() as f64 + 50.0;

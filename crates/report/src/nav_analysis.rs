@@ -163,6 +163,8 @@ pub struct Analysis {
     pub boxes: String,
     /// The token parser's label (`paper`, `rooms`).
     pub tokens: String,
+    /// What a fitted model records ([`fit_label`]).
+    pub fit_label: String,
     pub augment: AugmentConfig,
     pub fit: FitConfig,
     /// The zero SOS of a node with no spectrum.
@@ -214,12 +216,7 @@ pub fn analyze(
     let n = results.len().max(1) as f64;
     let path_nodes: usize = results.iter().map(|r| r.path_nodes).sum();
     let covered: usize = results.iter().map(|r| r.covered_nodes).sum();
-    let variants = compare(
-        &results,
-        &points,
-        &a.fit,
-        &format!("{} boxes, {} tokens", a.boxes, a.tokens),
-    );
+    let variants = compare(&results, &points, &a.fit, &a.fit_label);
     let report = NavScoreReport {
         boxes: a.boxes.clone(),
         tokens: a.tokens.clone(),
@@ -330,12 +327,8 @@ pub fn run(
     phase("trajectories", prepared.len());
     let a = Analysis {
         boxes: box_label(config),
-        tokens: if config.room_objects {
-            "rooms"
-        } else {
-            "paper"
-        }
-        .to_string(),
+        tokens: tokens_label(config).to_string(),
+        fit_label: fit_label(config),
         augment: augment.clone(),
         fit: fit.clone(),
         zero: Sos::zeros(config.rows().len(), config.eta),
@@ -343,6 +336,25 @@ pub fn run(
     let (mut report, points, results) = analyze(&a, &prepared, (left_out, mean_tokens), tick);
     report.diagnosis = diagnose(episodes, &prepared, &results, &vocab, config);
     Ok((report, points))
+}
+
+/// `paper` or `rooms` (`sos.room_objects`).
+pub fn tokens_label(config: &me_sos::SosConfig) -> &'static str {
+    if config.room_objects {
+        "rooms"
+    } else {
+        "paper"
+    }
+}
+
+/// What a learned score records as `fitted_on`; a model is used only with the same boxes
+/// and tokens.
+pub fn fit_label(config: &me_sos::SosConfig) -> String {
+    format!(
+        "{} boxes, {} tokens",
+        box_label(config),
+        tokens_label(config)
+    )
 }
 
 /// `bbox`, `objpos` or `objpos+occlusion`.

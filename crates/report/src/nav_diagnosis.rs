@@ -154,6 +154,18 @@ pub fn diagnose(
     vocab: &ObjectVocab,
     config: &SosConfig,
 ) -> Diagnosis {
+    let (categories, tokens_found_on_path, episodes_all_found) = categories(prepared, config);
+    Diagnosis {
+        unmatched_words: unmatched_words(episodes, vocab),
+        tokens_found_on_path,
+        episodes_all_found,
+        categories,
+        failures: failures(prepared, results, vocab, config),
+    }
+}
+
+/// The 40 most frequent content words no phrase consumes, navigation words left out.
+fn unmatched_words(episodes: &[Episode], vocab: &ObjectVocab) -> Vec<(String, usize)> {
     let mut words: HashMap<String, usize> = HashMap::new();
     for e in episodes {
         let unmatched = vocab.unmatched_words(&e.instruction).join(" ");
@@ -163,10 +175,15 @@ pub fn diagnose(
             }
         }
     }
-    let mut unmatched_words: Vec<(String, usize)> = words.into_iter().collect();
-    unmatched_words.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
-    unmatched_words.truncate(40);
+    let mut out: Vec<(String, usize)> = words.into_iter().collect();
+    out.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    out.truncate(40);
+    out
+}
 
+/// Per category, tokens and where they show; and the fractions of tokens found on their path
+/// and of episodes with every token found.
+fn categories(prepared: &[Prepared], config: &SosConfig) -> (Vec<CategoryRow>, f64, f64) {
     let rows = config.rows().len();
     let (mut tokens, mut found) = (vec![0usize; rows], vec![0usize; rows]);
     let mut on_path = vec![0usize; rows];
@@ -187,7 +204,7 @@ pub fn diagnose(
             }
         }
     }
-    let mut categories: Vec<CategoryRow> = (0..rows)
+    let mut out: Vec<CategoryRow> = (0..rows)
         .map(|r| CategoryRow {
             category: name(config, r),
             tokens: tokens[r],
@@ -195,12 +212,27 @@ pub fn diagnose(
             path_nodes: on_path[r] as f64 / path_nodes.max(1) as f64,
         })
         .collect();
-    categories.sort_by(|a, b| {
+    out.sort_by(|a, b| {
         b.tokens
             .cmp(&a.tokens)
             .then(b.path_nodes.total_cmp(&a.path_nodes))
     });
+    let n_tokens: usize = tokens.iter().sum();
+    (
+        out,
+        found.iter().sum::<usize>() as f64 / n_tokens.max(1) as f64,
+        all_found as f64 / prepared.len().max(1) as f64,
+    )
+}
 
+/// The five episodes where a random walk beats the ground truth by most.
+fn failures(
+    prepared: &[Prepared],
+    results: &[EpisodeResult],
+    vocab: &ObjectVocab,
+    config: &SosConfig,
+) -> Vec<Failure> {
+    let rows = config.rows().len();
     let mut worst: Vec<(usize, f64)> = results
         .iter()
         .enumerate()
@@ -208,7 +240,7 @@ pub fn diagnose(
         .filter(|x| x.1 < 0.0)
         .collect();
     worst.sort_by(|a, b| a.1.total_cmp(&b.1));
-    let failures = worst
+    worst
         .iter()
         .take(5)
         .map(|&(i, m)| {
@@ -234,13 +266,5 @@ pub fn diagnose(
                 gt_minus_random: m,
             }
         })
-        .collect();
-    let n_tokens: usize = tokens.iter().sum();
-    Diagnosis {
-        unmatched_words,
-        tokens_found_on_path: found.iter().sum::<usize>() as f64 / n_tokens.max(1) as f64,
-        episodes_all_found: all_found as f64 / prepared.len().max(1) as f64,
-        categories,
-        failures,
-    }
+        .collect()
 }

@@ -32,14 +32,17 @@ pub struct SosConfig {
     /// How object tokens' reference SOS are made.
     pub reference: ReferenceKind,
     /// `objpos` boxes: drop objects the graph says are behind a wall (the walk test of
-    /// `me_env::scene_objects::in_sight`). The paper has no occlusion: default `false`.
+    /// `me_env::scene_objects::in_sight` with `ObjposConfig`'s default detour and slack, not a
+    /// run's `[data.objpos]`). The paper has no occlusion: default `false`.
     pub occlusion: bool,
     /// Object tokens: also read room words as the objects that signal them ("bathroom" ->
     /// toilet; [`crate::tokens::ROOM_OBJECTS`]). The paper's parser does not: default `false`.
     pub room_objects: bool,
     /// The trajectory score the `spectral` policy ranks local goals by.
     pub score: ScoreKind,
-    /// The fitted model of the `learned` policy (`analyze nav-score` writes one), if any.
+    /// The fitted model of the `learned` policy (`analyze nav-score` writes one), if any; a
+    /// relative path is read from the working directory. It must have been fitted on the same
+    /// `boxes`, `occlusion` and `room_objects`.
     pub learned_model: Option<std::path::PathBuf>,
     /// `learned` exploitation returns to a node only when the model predicts its path's nDS
     /// above that of the path to the agent's node by this much; unset, it always returns

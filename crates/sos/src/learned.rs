@@ -146,7 +146,7 @@ impl LearnedScore {
         self.predict(&trajectory_features(reference, trajectory))
     }
 
-    /// Reads a model written by [`LearnedScore::save`]; the error names the file and field.
+    /// Reads a model written by [`LearnedScore::to_json`]; the error names the file and field.
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let m: LearnedScore =
@@ -160,11 +160,18 @@ impl LearnedScore {
                 FEATURES
             ));
         }
-        if m.mean.len() != f || m.std.len() != f || m.w2.len() != h || m.w1.len() != h {
-            return Err(format!(
-                "{}: mean, std, w1, b1, w2 disagree in shape",
-                path.display()
-            ));
+        for (field, n, want) in [
+            ("mean", m.mean.len(), f),
+            ("std", m.std.len(), f),
+            ("w1", m.w1.len(), h),
+            ("w2", m.w2.len(), h),
+        ] {
+            if n != want {
+                return Err(format!(
+                    "{}: {field} has {n} entries, not {want} ({f} features, {h} hidden units by b1)",
+                    path.display()
+                ));
+            }
         }
         if let Some(r) = m.w1.iter().position(|r| r.len() != f) {
             return Err(format!("{}: w1[{r}] has not {f} entries", path.display()));

@@ -233,27 +233,31 @@ impl ObjectVocab {
         (None, false)
     }
 
+    /// The longest object or room phrase starting at word `i`: its length in words and the
+    /// object it names (`None` for a room without one); `None` when no phrase starts there.
+    fn longest_phrase(&self, ws: &[String], i: usize) -> Option<(usize, Option<(u8, String)>)> {
+        (1..=self.max_words.min(ws.len() - i)).rev().find_map(|n| {
+            let (obj, room) = self.lookup(&ws[i..i + n]);
+            (obj.is_some() || room).then_some((n, obj))
+        })
+    }
+
     fn scan(&self, ws: &[String], offset: usize, out: &mut Vec<ObjectToken>) {
         let mut i = 0;
         while i < ws.len() {
-            let mut step = 1;
-            for n in (1..=self.max_words.min(ws.len() - i)).rev() {
-                let (obj, room) = self.lookup(&ws[i..i + n]);
-                if let Some((category, phrase)) = obj {
-                    out.push(ObjectToken {
-                        category,
-                        phrase,
-                        word: offset + i,
-                    });
-                    step = n;
-                    break;
+            match self.longest_phrase(ws, i) {
+                Some((n, obj)) => {
+                    if let Some((category, phrase)) = obj {
+                        out.push(ObjectToken {
+                            category,
+                            phrase,
+                            word: offset + i,
+                        });
+                    }
+                    i += n;
                 }
-                if room {
-                    step = n;
-                    break;
-                }
+                None => i += 1,
             }
-            i += step;
         }
     }
 
@@ -264,12 +268,8 @@ impl ObjectVocab {
         let mut out = Vec::new();
         let mut i = 0;
         while i < ws.len() {
-            let hit = (1..=self.max_words.min(ws.len() - i)).rev().find(|&n| {
-                let (obj, room) = self.lookup(&ws[i..i + n]);
-                obj.is_some() || room
-            });
-            match hit {
-                Some(n) => i += n,
+            match self.longest_phrase(&ws, i) {
+                Some((n, _)) => i += n,
                 None => {
                     out.push(ws[i].clone());
                     i += 1;

@@ -48,6 +48,22 @@ pub struct Setup {
     pub learned: Option<LearnedScore>,
 }
 
+/// `sos.learned_model`, refused when it was fitted on other boxes or tokens than `sos` gives
+/// (its features would come from another distribution).
+fn load_learned(path: &Path, sos: &me_sos::SosConfig) -> Result<LearnedScore> {
+    let err = |e: String| TrainError::Invalid(format!("sos.learned_model: {e}"));
+    let m = LearnedScore::load(path).map_err(err)?;
+    let want = me_report::nav_analysis::fit_label(sos);
+    if m.fitted_on != want {
+        return Err(err(format!(
+            "{} was fitted on {}, but this config's [sos] gives {want}",
+            path.display(),
+            m.fitted_on
+        )));
+    }
+    Ok(m)
+}
+
 /// What the agent loop needs of an episode besides its observations.
 #[derive(Debug, Clone)]
 pub struct EpisodeInfo {
@@ -254,10 +270,7 @@ impl Setup {
             .collect();
         let vocab = object_vocab(world, &config.sos);
         let learned = match &config.sos.learned_model {
-            Some(p) => Some(
-                LearnedScore::load(p)
-                    .map_err(|e| TrainError::Invalid(format!("sos.learned_model: {e}")))?,
-            ),
+            Some(p) => Some(load_learned(p, &config.sos)?),
             None => None,
         };
         Ok(Setup {

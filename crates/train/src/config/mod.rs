@@ -10,6 +10,7 @@ pub use data::{DataConfig, FeatureKind, WorldKind};
 pub use model::{ModelConfig, ModelSize};
 pub use train::{LossWeights, TrainConfig};
 
+use crate::exploit::ExploitPolicy;
 use me_sos::SosConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -149,6 +150,13 @@ impl RunConfig {
             return Err("train.ml_weight and train.gamma must lie in [0, 1]".into());
         }
         self.data.objpos.validate()?;
+        if self.train.exploit == ExploitPolicy::Learned && self.sos.learned_model.is_none() {
+            return Err(
+                "train.exploit = \"learned\" needs sos.learned_model (a model written by \
+                 `analyze nav-score`)"
+                    .into(),
+            );
+        }
         self.sos.validate()
     }
 }
@@ -156,7 +164,6 @@ impl RunConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::exploit::ExploitPolicy;
     use me_env::Dataset;
 
     fn parse(text: &str) -> Result<RunConfig, ConfigError> {
@@ -195,6 +202,10 @@ mod tests {
         let e = parse("[sos]\nocclusion = true\n").unwrap_err().to_string();
         assert!(e.contains("sos.occlusion"), "{e}");
         let e = parse("[sos]\nlearned_margin = 0.1\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("sos.learned_model"), "{e}");
+        let e = parse("[train]\nexploit = \"learned\"\n")
             .unwrap_err()
             .to_string();
         assert!(e.contains("sos.learned_model"), "{e}");
