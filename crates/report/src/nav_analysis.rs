@@ -10,8 +10,8 @@ use crate::nav_variants::compare;
 use me_env::baselines::id_hash;
 use me_env::metrics::nds;
 use me_env::{Episode, NavGraph};
-use me_sos::learned::trajectory_features;
 use me_sos::learned::FitConfig;
+use me_sos::learned::{trajectory_features, Features};
 use me_sos::stats::{pearson, spearman};
 use me_sos::Sos;
 use rand::SeedableRng;
@@ -42,7 +42,7 @@ pub struct Point {
     pub s_nav: f64,
     /// What the variants score it by ([`me_sos::learned::FEATURES`]; `[0]` is `s_nav`).
     #[serde(skip)]
-    pub features: [f32; 12],
+    pub features: Features,
     /// Its scan is in the held-out fifth ([`held_out`]).
     #[serde(skip)]
     pub held_out: bool,
@@ -61,11 +61,9 @@ pub fn held_out(scan: &str) -> bool {
 #[derive(Debug, Clone, Default)]
 pub struct EpisodeResult {
     pub points: Vec<Point>,
-    /// S_nav of the ground truth minus S_nav of a same-length random walk from the start.
-    pub gt_minus_random: f64,
     /// The features of the ground truth and of that random walk, for the variants.
-    pub gt_features: [f32; 12],
-    pub random_features: [f32; 12],
+    pub gt_features: Features,
+    pub random_features: Features,
     pub held_out: bool,
     /// Path nodes, and those whose SOS holds one of the instruction's categories.
     pub path_nodes: usize,
@@ -77,6 +75,13 @@ fn sos_of(p: &Prepared, nodes: &[usize], zero: &Sos) -> Vec<Sos> {
         .iter()
         .map(|&n| p.node_sos[n].clone().unwrap_or_else(|| zero.clone()))
         .collect()
+}
+
+impl EpisodeResult {
+    /// S_nav of the ground truth minus S_nav of a same-length random walk from the start.
+    pub fn gt_minus_random(&self) -> f64 {
+        self.gt_features[0] as f64 - self.random_features[0] as f64
+    }
 }
 
 /// Scores the augmented trajectories of one episode.
@@ -101,7 +106,6 @@ pub fn score_episode(p: &Prepared, index: usize, cfg: &AugmentConfig, zero: &Sos
         .collect();
     let walk = random_walk(p.graph, p.path[0], p.path.len(), &mut rng);
     let (gt_features, random_features) = (features(&p.path), features(&walk));
-    let (gt, rand) = (gt_features[0] as f64, random_features[0] as f64);
     let covered = p
         .path
         .iter()
@@ -115,7 +119,6 @@ pub fn score_episode(p: &Prepared, index: usize, cfg: &AugmentConfig, zero: &Sos
         .count();
     EpisodeResult {
         points,
-        gt_minus_random: gt - rand,
         gt_features,
         random_features,
         held_out: held,
@@ -229,8 +232,12 @@ pub fn analyze(
         pearson_multi_node: pearson(&xm, &ym),
         spearman_multi_node: spearman(&xm, &ym),
         by_nds,
-        gt_beats_random: results.iter().filter(|r| r.gt_minus_random > 0.0).count() as f64 / n,
-        gt_ties_random: results.iter().filter(|r| r.gt_minus_random == 0.0).count() as f64 / n,
+        gt_beats_random: results.iter().filter(|r| r.gt_minus_random() > 0.0).count() as f64 / n,
+        gt_ties_random: results
+            .iter()
+            .filter(|r| r.gt_minus_random() == 0.0)
+            .count() as f64
+            / n,
         token_coverage: covered as f64 / path_nodes.max(1) as f64,
         seconds,
         trajectories_per_second: points.len() as f64 / seconds.max(1e-9),

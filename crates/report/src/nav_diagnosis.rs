@@ -236,7 +236,7 @@ fn failures(
     let mut worst: Vec<(usize, f64)> = results
         .iter()
         .enumerate()
-        .map(|(i, r)| (i, r.gt_minus_random))
+        .map(|(i, r)| (i, r.gt_minus_random()))
         .filter(|x| x.1 < 0.0)
         .collect();
     worst.sort_by(|a, b| a.1.total_cmp(&b.1));

@@ -13,7 +13,7 @@
 //!   compares trajectories of one instruction only, as a local-goal choice does.
 
 use crate::nav_analysis::{EpisodeResult, Point};
-use me_sos::learned::{fit, FitConfig, LearnedScore};
+use me_sos::learned::{fit, Features, FitConfig, LearnedScore};
 use me_sos::stats::{pearson, spearman};
 use serde::Serialize;
 
@@ -51,7 +51,7 @@ pub struct Variants {
 
 fn row(
     name: &str,
-    score: impl Fn(&[f32; 12]) -> f64,
+    score: impl Fn(&Features) -> f64,
     points: &[&Point],
     episodes: &[&EpisodeResult],
 ) -> VariantRow {
@@ -111,7 +111,7 @@ pub fn compare(
 ) -> Variants {
     let (held, train): (Vec<&Point>, Vec<&Point>) = points.iter().partition(|p| p.held_out);
     let episodes: Vec<&EpisodeResult> = results.iter().filter(|r| r.held_out).collect();
-    let xs: Vec<[f32; 12]> = train.iter().map(|p| p.features).collect();
+    let xs: Vec<Features> = train.iter().map(|p| p.features).collect();
     let ys: Vec<f32> = train.iter().map(|p| p.nds as f32).collect();
     let mut rows = vec![
         row("paper", |f| f[0] as f64, &held, &episodes),

@@ -7,7 +7,7 @@
 //! Model: standardised features -> `hidden` tanh units -> one linear output, trained with Adam
 //! on the mean squared error. Pure Rust, deterministic for a seed, saved as JSON.
 
-use crate::navigation::{cosine_matrix, navigation_score, ordered_navigation_score};
+use crate::navigation::{cosine_matrix, navigation_score, ordered_score_of};
 use crate::spectrum::Sos;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -30,6 +30,9 @@ pub const FEATURES: [&str; 12] = [
     "ln_tokens",
 ];
 
+/// One trajectory's [`FEATURES`].
+pub type Features = [f32; FEATURES.len()];
+
 /// The features that only count (nodes and tokens): the length-only control, which tells how
 /// much of a fitted score's correlation with nDS the lengths alone give.
 pub const LENGTH_FEATURES: [usize; 3] = [9, 10, 11];
@@ -39,10 +42,10 @@ fn max(v: impl Iterator<Item = f64>) -> f64 {
 }
 
 /// The features of a trajectory (named by [`FEATURES`]); zeros for an empty side.
-pub fn trajectory_features(reference: &[Sos], trajectory: &[Sos]) -> [f32; 12] {
+pub fn trajectory_features(reference: &[Sos], trajectory: &[Sos]) -> Features {
     let (b, t) = (reference.len(), trajectory.len());
     if b == 0 || t == 0 {
-        return [0.0; 12];
+        return [0.0; FEATURES.len()];
     }
     let c = cosine_matrix(reference, trajectory);
     let recall = c.iter().map(|r| max(r.iter().copied())).sum::<f64>() / b as f64;
@@ -50,7 +53,7 @@ pub fn trajectory_features(reference: &[Sos], trajectory: &[Sos]) -> [f32; 12] {
     let early = t.div_ceil(2);
     [
         navigation_score(reference, trajectory) as f64,
-        ordered_navigation_score(reference, trajectory) as f64,
+        ordered_score_of(&c),
         recall,
         precision,
         c[b - 1][t - 1],
@@ -185,7 +188,7 @@ impl LearnedScore {
 }
 
 /// Fits a [`LearnedScore`] to `(features, nDS)` pairs by Adam on the squared error.
-pub fn fit(xs: &[[f32; 12]], ys: &[f32], cfg: &FitConfig, fitted_on: &str) -> LearnedScore {
+pub fn fit(xs: &[Features], ys: &[f32], cfg: &FitConfig, fitted_on: &str) -> LearnedScore {
     assert_eq!(xs.len(), ys.len());
     let f = FEATURES.len();
     let n = xs.len().max(1) as f64;

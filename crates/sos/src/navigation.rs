@@ -105,18 +105,23 @@ pub fn ordered_navigation_score(reference: &[Sos], trajectory: &[Sos]) -> f32 {
     if reference.is_empty() || trajectory.is_empty() {
         return 0.0;
     }
-    let c = cosine_matrix(reference, trajectory);
-    let t = trajectory.len();
+    ordered_score_of(&cosine_matrix(reference, trajectory)) as f32
+}
+
+/// [`ordered_navigation_score`] from the token-node [`cosine_matrix`] (non-empty), for
+/// callers that have it already.
+pub fn ordered_score_of(c: &[Vec<f64>]) -> f64 {
+    let t = c[0].len();
     // best[j]: the best sum of the tokens so far with the last one matched at a node <= j.
     let mut best = vec![0.0f64; t];
-    for row in &c {
+    for row in c {
         let mut run = f64::NEG_INFINITY;
         for j in 0..t {
             run = run.max(best[j] + row[j]);
             best[j] = run;
         }
     }
-    (best[t - 1] / reference.len() as f64) as f32
+    best[t - 1] / c.len() as f64
 }
 
 /// The `(t, i)` similarity matrix of Fig. 5: `d_i . s_t` for every node `t` and token `i`.
