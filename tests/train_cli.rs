@@ -204,6 +204,85 @@ fn resume_equals_uninterrupted() {
     assert_eq!(before, std::fs::read(b.join("metrics.jsonl")).unwrap());
 }
 
+/// `--stop-after-minutes`: a budget smaller than one iteration stops after the first, with a
+/// validation (its `best.bpk`) and a checkpoint that `--resume` continues to the same log as
+/// an uninterrupted run, but for that validation; a budget that is not a positive number is
+/// refused before anything is written.
+#[test]
+fn a_wall_time_budget_stops_the_run_and_resume_continues_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tiny_config(dir.path(), "");
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    run_ok(&["train", "--config", &cfg, "--out", s(&a)]);
+    let args = ["train", "--config", &cfg, "--out", s(&b)];
+    run_ok(&[&args[..], &["--stop-after-minutes", "0.00001"]].concat());
+    let state = json(&std::fs::read_to_string(b.join("state.json")).unwrap());
+    assert_eq!(state["iter"], 1);
+    assert!(b.join("export/progress.json").exists() && b.join("best.bpk").exists());
+    run_ok(&[&args[..], &["--resume"]].concat());
+    let (stop_rows, rest): (Vec<_>, Vec<_>) = log_without_time(&b)
+        .into_iter()
+        .partition(|v| v["split"].is_string() && v["iter"] == 1);
+    assert_eq!(stop_rows.len(), 2, "the stop validates both val splits");
+    assert_eq!(log_without_time(&a), rest);
+    let c = dir.path().join("c");
+    for bad in ["0", "-1", "NaN"] {
+        let flag = format!("--stop-after-minutes={bad}");
+        fails(
+            &["train", "--config", &cfg, "--out", s(&c), &flag],
+            &["--stop-after-minutes must be a positive number"],
+        );
+    }
+    assert!(!c.exists());
+}
+
+/// `analyze study` tables variant folders (as scripts/recipe_study.sh leaves them) and names
+/// the file of a broken one.
+#[test]
+fn the_study_summary_tables_each_variant() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tiny_config(dir.path(), "");
+    let study = dir.path().join("study");
+    let v = study.join("base");
+    run_ok(&["train", "--config", &cfg, "--out", s(&v.join("run"))]);
+    std::fs::copy(v.join("run/metrics.jsonl"), v.join("metrics.jsonl")).unwrap();
+    let best = v.join("run/best.bpk");
+    let eval = v.join("eval");
+    run_ok(&[
+        "eval",
+        "--config",
+        &cfg,
+        "--checkpoint",
+        s(&best),
+        "--split",
+        "val_seen",
+        "--exploit",
+        "none",
+        "--out",
+        s(&eval),
+    ]);
+    let o = run_ok(&["analyze", "study", "--dir", s(&study), "base"]);
+    let table = String::from_utf8_lossy(&o.stdout).to_string();
+    let row = table
+        .lines()
+        .find(|l| l.starts_with("| base |"))
+        .expect("a row for base");
+    let seen = json(&std::fs::read_to_string(eval.join("val_seen.none.metrics.json")).unwrap());
+    let sr = seen["metrics"]["sr"].as_f64().unwrap();
+    assert!(row.contains(&format!("| {sr:.2} / ")), "{row}");
+    assert!(row.starts_with("| base | — | 4 | "), "4 iterations: {row}");
+    assert!(study.join("curves.svg").exists() && study.join("study.json").exists());
+    assert_eq!(
+        std::fs::read_to_string(study.join("study.md")).unwrap(),
+        table
+    );
+    std::fs::write(eval.join("val_seen.none.metrics.json"), "{").unwrap();
+    fails(
+        &["analyze", "study", "--dir", s(&study), "base"],
+        &["val_seen.none.metrics.json"],
+    );
+}
+
 /// A run continues on another machine from nothing but a copy of its `export/` folder: the
 /// iteration count, the log and the wall time carry on.
 #[test]

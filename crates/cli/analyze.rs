@@ -10,8 +10,10 @@ use me_env::io::write_atomic;
 use me_env::Dataset;
 use me_report::augment::AugmentConfig;
 use me_report::bars::Bars;
+use me_report::lines::Lines;
 use me_report::nav_analysis::{run, NavScoreReport};
 use me_report::plot::Scatter;
+use me_report::study::{read_variant, table};
 use me_sos::learned::FitConfig;
 use me_sos::SosConfig;
 use std::path::PathBuf;
@@ -33,43 +35,89 @@ pub enum AnalyzeCommand {
     /// found on the path, worst episodes). Writes nav_score.json, one scatter plot per run and
     /// a chart of all variants (SVG), and each fitted model (learned_<boxes>_<tokens>.json,
     /// for `sos.learned_model`) to --out.
-    NavScore {
-        #[command(flatten)]
-        data: DataArgs,
-        #[command(flatten)]
-        sos: SosArgs,
-        #[arg(long, default_value = "r2r", value_parser = parse_dataset)]
-        dataset: Dataset,
-        #[arg(long, default_value = "train")]
-        split: String,
-        /// Box sources to compare (comma-separated): bbox, objpos, objpos+occlusion.
-        #[arg(long = "sources", value_delimiter = ',', default_value = "bbox,objpos")]
-        sources: Vec<String>,
-        /// Token parsers to compare (comma-separated): paper (rooms give no token), rooms
-        /// (rooms read as the objects that signal them, `sos.room_objects`).
-        #[arg(long, value_delimiter = ',', default_value = "paper")]
-        tokens: Vec<String>,
-        /// Augmented full trajectories per ground-truth path.
-        #[arg(long, default_value_t = AugmentConfig::default().per_path)]
-        per_path: usize,
-        /// Longest trajectory in nodes.
-        #[arg(long, default_value_t = AugmentConfig::default().max_nodes)]
-        max_nodes: usize,
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Use every instruction of a path, not just the first.
-        #[arg(long)]
-        all_instructions: bool,
-        /// At most this many episodes (the first ones), for quick looks.
-        #[arg(long)]
-        max_episodes: Option<usize>,
-        /// Folder for nav_score.json and the plots.
+    NavScore(NavScoreArgs),
+    /// The recipe study's summary (scripts/recipe_study.sh): for each variant folder under
+    /// --dir (its metrics.jsonl, state.json, edits.txt and eval/ metrics), the iterations and
+    /// episodes its wall-time budget bought and its best checkpoint's val_seen and train SR /
+    /// SPL. Writes
+    /// study.md (the table), study.json and curves.svg (selection val_seen SR against episodes
+    /// trained, one line per variant) to --dir, and prints the table.
+    Study {
+        /// The study folder, with one folder per variant.
         #[arg(long, value_name = "DIR")]
-        out: PathBuf,
-        /// Print the JSON instead of a table.
-        #[arg(long)]
-        json: bool,
+        dir: PathBuf,
+        /// Variants, in table order.
+        #[arg(required = true)]
+        variants: Vec<String>,
     },
+}
+
+/// `analyze nav-score`: see [`AnalyzeCommand::NavScore`].
+#[derive(clap::Args)]
+pub struct NavScoreArgs {
+    #[command(flatten)]
+    data: DataArgs,
+    #[command(flatten)]
+    sos: SosArgs,
+    #[arg(long, default_value = "r2r", value_parser = parse_dataset)]
+    dataset: Dataset,
+    #[arg(long, default_value = "train")]
+    split: String,
+    /// Box sources to compare (comma-separated): bbox, objpos, objpos+occlusion.
+    #[arg(long = "sources", value_delimiter = ',', default_value = "bbox,objpos")]
+    sources: Vec<String>,
+    /// Token parsers to compare (comma-separated): paper (rooms give no token), rooms
+    /// (rooms read as the objects that signal them, `sos.room_objects`).
+    #[arg(long, value_delimiter = ',', default_value = "paper")]
+    tokens: Vec<String>,
+    /// Augmented full trajectories per ground-truth path.
+    #[arg(long, default_value_t = AugmentConfig::default().per_path)]
+    per_path: usize,
+    /// Longest trajectory in nodes.
+    #[arg(long, default_value_t = AugmentConfig::default().max_nodes)]
+    max_nodes: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Use every instruction of a path, not just the first.
+    #[arg(long)]
+    all_instructions: bool,
+    /// At most this many episodes (the first ones), for quick looks.
+    #[arg(long)]
+    max_episodes: Option<usize>,
+    /// Folder for nav_score.json and the plots.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Print the JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `analyze study`: see [`AnalyzeCommand::Study`].
+fn study(dir: &std::path::Path, variants: &[String]) -> Result<ExitCode> {
+    let rows = variants
+        .iter()
+        .map(|v| read_variant(&dir.join(v), v).map_err(anyhow::Error::msg))
+        .collect::<Result<Vec<_>>>()?;
+    let md = table(&rows);
+    let series: Vec<(String, Vec<(f64, f64)>)> = rows
+        .iter()
+        .map(|r| (r.name.clone(), r.curve.clone()))
+        .collect();
+    let svg = Lines {
+        title: "Recipe study: val_seen SR of the selection episodes during training",
+        x_label: "episodes trained",
+        y_label: "val_seen SR (%)",
+        series: &series,
+    }
+    .svg();
+    write_atomic(&dir.join("curves.svg"), svg.as_bytes())?;
+    write_atomic(
+        &dir.join("study.json"),
+        serde_json::to_string_pretty(&rows)?.as_bytes(),
+    )?;
+    write_atomic(&dir.join("study.md"), md.as_bytes())?;
+    print!("{md}");
+    Ok(ExitCode::SUCCESS)
 }
 
 fn plot(r: &NavScoreReport, points: &[(f64, f64)]) -> String {
@@ -100,7 +148,14 @@ fn plot(r: &NavScoreReport, points: &[(f64, f64)]) -> String {
 }
 
 pub fn run_cmd(cmd: AnalyzeCommand) -> Result<ExitCode> {
-    let AnalyzeCommand::NavScore {
+    match cmd {
+        AnalyzeCommand::NavScore(a) => nav_score(a),
+        AnalyzeCommand::Study { dir, variants } => study(&dir, &variants),
+    }
+}
+
+fn nav_score(a: NavScoreArgs) -> Result<ExitCode> {
+    let NavScoreArgs {
         data,
         sos,
         dataset,
@@ -114,7 +169,7 @@ pub fn run_cmd(cmd: AnalyzeCommand) -> Result<ExitCode> {
         max_episodes,
         out,
         json,
-    } = cmd;
+    } = a;
     let loaded = open(&data, true)?;
     let mut episodes = loaded.episodes(dataset, &split)?;
     episodes.retain(|e| e.has_goal() && (all_instructions || e.instr_id.ends_with("_0")));

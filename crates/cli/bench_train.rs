@@ -10,9 +10,9 @@
 use crate::run::{load_config, open_setup, ConfigArgs};
 use anyhow::Result;
 use me_model::DeviceKind;
-use me_train::evaluate::evaluate;
+use me_train::evaluate::Evaluator;
 use me_train::language::WordCache;
-use me_train::trainer::{train, Start, TrainHooks};
+use me_train::trainer::{train, Start, Stop, TrainHooks};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -106,12 +106,15 @@ fn time_training(
     t.a2c_iters = 0;
     t.workers = workers;
     t.checkpoint_every = usize::MAX / 2;
+    // Throughput does not depend on the weights: a stage-2 config times from fresh ones, so
+    // it needs no stage-1 checkpoint.
+    t.init = None;
     setup.config.data.val_splits.clear();
     let clocks = Clocks {
         times: Default::default(),
         words,
     };
-    train(setup, &Start::Fresh, None, &clocks)?;
+    train(setup, &Start::Fresh, Stop::default(), &clocks)?;
     let c = clocks.times.into_inner().unwrap_or_default();
     let (first, last) = (c[0], c[c.len() - 1]);
     let cpu = (last.1 - first.1) / last.0.duration_since(first.0).as_secs_f64();
@@ -203,18 +206,13 @@ pub fn run(a: BenchTrainArgs) -> Result<ExitCode> {
         let agent = setup.agent.init(&device);
         let t0 = Instant::now();
         let c = &setup.config;
-        evaluate(
-            &setup,
-            &agent,
-            &WordCache::frozen(),
-            &device,
-            &eps,
-            &infos,
-            c.train.exploit,
-            c.train.eval_batch,
-            c.seed,
-            &|_| {},
-        )?;
+        let evaluator = Evaluator {
+            setup: &setup,
+            agent: &agent,
+            language: &WordCache::frozen(),
+            device: &device,
+        };
+        evaluator.evaluate(&eps, &infos, c.train.exploit, &|_| {})?;
         let s = t0.elapsed().as_secs_f64();
         let projected = s * full as f64 / eps.len().max(1) as f64;
         println!(
@@ -270,6 +268,13 @@ fn twin(
                 v["words"],
                 v["s_per_iter"].as_f64().unwrap_or(f64::NAN),
             );
+            let t = &setup.config.train;
+            if t.student_weight > 0.0 && t.student_from <= a.iters {
+                println!(
+                    "  (the twin is teacher-forced; these iterations also roll out the sampled \
+                     DAgger student, whose steps count as navigation steps too)"
+                );
+            }
             for (name, r) in timed {
                 println!("  {name}: {:.2}x the twin", r.moves_per_s / pt);
             }

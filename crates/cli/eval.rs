@@ -7,10 +7,9 @@ use anyhow::{anyhow, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use me_env::features::FeatureSource;
 use me_env::io::write_atomic;
-use me_train::evaluate::evaluate;
+use me_train::evaluate::Evaluator;
 use me_train::exploit::ExploitPolicy;
 use me_train::language::WordCache;
-use me_train::setup::Setup;
 use me_train::trainer::load_agent;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -114,7 +113,13 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
                     out: &out,
                     checkpoint: &a.checkpoint,
                 };
-                all.push(run.evaluate(&setup, &agent, &language, &device, eps, infos)?);
+                let evaluator = Evaluator {
+                    setup: &setup,
+                    agent: &agent,
+                    language: &language,
+                    device: &device,
+                };
+                all.push(run.evaluate(&evaluator, eps, infos)?);
             }
         }
     }
@@ -197,10 +202,7 @@ impl EvalRun<'_> {
     /// metrics.json}` and returns the metrics entry.
     fn evaluate(
         &self,
-        setup: &Setup,
-        agent: &me_model::Agent,
-        language: &WordCache,
-        device: &burn::prelude::Device,
+        evaluator: &Evaluator,
         eps: &[me_env::Episode],
         infos: &[me_train::setup::EpisodeInfo],
     ) -> Result<Value> {
@@ -211,18 +213,7 @@ impl EvalRun<'_> {
         );
         pb.set_message(format!("{} {name}", self.split));
         let t0 = std::time::Instant::now();
-        let r = evaluate(
-            setup,
-            agent,
-            language,
-            device,
-            eps,
-            infos,
-            self.policy,
-            setup.config.train.eval_batch,
-            setup.config.seed,
-            &|n| pb.inc(n as u64),
-        )?;
+        let r = evaluator.evaluate(eps, infos, self.policy, &|n| pb.inc(n as u64))?;
         pb.finish_and_clear();
         let secs = t0.elapsed().as_secs_f64();
         let stem = format!(

@@ -5,7 +5,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use me_train::config::{RunConfig, WorldKind};
 use me_train::log::IterationLog;
 use me_train::setup::Setup;
-use me_train::trainer::{exports_without_language, train, Start, TrainHooks};
+use me_train::trainer::{exports_without_language, train, Start, Stop, TrainHooks};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -50,6 +50,11 @@ pub struct TrainArgs {
     /// continues the same schedule).
     #[arg(long, value_name = "N")]
     pub stop_after: Option<usize>,
+    /// Checkpoint and exit once this session has trained this many minutes (wall time after
+    /// loading, validations included; checked after every iteration): equal wall-time budgets for recipe studies
+    /// (scripts/recipe_study.sh), time-boxed sessions. `--resume` later continues.
+    #[arg(long, value_name = "M")]
+    pub stop_after_minutes: Option<f64>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -139,6 +144,14 @@ pub fn train_cmd(a: TrainArgs) -> Result<ExitCode> {
     }
     c.validate()
         .map_err(|e| anyhow!("{}: {e}", a.config.config.display()))?;
+    if let Some(m) = a
+        .stop_after_minutes
+        .filter(|m| !(m.is_finite() && *m > 0.0))
+    {
+        return Err(anyhow!(
+            "--stop-after-minutes must be a positive number of minutes, not {m}"
+        ));
+    }
     let total = (c.train.iters + c.train.a2c_iters) as u64;
     let setup = open_setup(c)?;
     let main = ProgressBar::new(total);
@@ -150,7 +163,11 @@ pub fn train_cmd(a: TrainArgs) -> Result<ExitCode> {
         (false, Some(dir)) => Start::FromExport(dir),
         (false, None) => Start::Fresh,
     };
-    let report = train(&setup, &start, a.stop_after, &Bars { main: main.clone() })?;
+    let stop = Stop {
+        iters: a.stop_after,
+        seconds: a.stop_after_minutes.map(|m| m * 60.0),
+    };
+    let report = train(&setup, &start, stop, &Bars { main: main.clone() })?;
     main.finish_and_clear();
     let out = &setup.config.train.out;
     eprintln!(

@@ -1,10 +1,7 @@
 //! Dependency-free grouped horizontal bar charts (one row per label, one bar per series), for
 //! comparing variants side by side (`analyze nav-score`'s `nav_score_variants.svg`).
 
-use crate::svg::{esc, nice_ticks};
-
-/// Series colours, in order.
-const COLOURS: [&str; 4] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd"];
+use crate::svg::{esc, nice_ticks, COLOURS};
 
 /// `rows[i].1[k]` is series `k`'s value of row `i`; non-finite values draw no bar.
 pub struct Bars<'a> {

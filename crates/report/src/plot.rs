@@ -1,6 +1,6 @@
 //! Dependency-free SVG charts for reports (scatter plots with an optional line).
 
-use crate::svg::{chars_in, esc, nice_ticks, text_block, wrap};
+use crate::svg::{chars_in, chart_start, esc, nice_ticks, wrap};
 
 /// A scatter of `points` in `[x0, x1] x [y0, y1]`, with an optional polyline (e.g. binned
 /// means) drawn over it. At most `max_points` points are drawn, evenly strided, so files stay
@@ -30,18 +30,7 @@ impl Scatter<'_> {
         let (y0, y1) = (yt[0], yt[yt.len() - 1]);
         let sx = |x: f64| m + (x - x0) / (x1 - x0).max(1e-12) * (w - 2.0 * m);
         let sy = |y: f64| h - m - (y - y0) / (y1 - y0).max(1e-12) * (h - top - 2.0 * m);
-        let mut s = format!(
-            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" \
-             font-family=\"sans-serif\" font-size=\"12\">\n\
-             <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
-        );
-        s += &text_block(
-            w / 2.0,
-            24.0,
-            18.0,
-            &title,
-            "text-anchor=\"middle\" font-size=\"14\"",
-        );
+        let mut s = chart_start(w, h, &title);
         s += &format!(
             "<path d=\"M{m} {} H{} M{m} {} V{}\" stroke=\"black\"/>\n",
             h - m,

@@ -26,6 +26,22 @@ pub struct StepRecord {
     pub goal_score: Option<f64>,
 }
 
+impl StepRecord {
+    /// A decision at `viewpoint` after `t` moves, recorded as exploration until the choice
+    /// sets its mode and target.
+    pub fn explore(t: usize, viewpoint: &str, p_explore: f32, progress: f32) -> Self {
+        StepRecord {
+            t,
+            viewpoint: viewpoint.to_string(),
+            mode: Mode::Explore,
+            p_explore,
+            progress,
+            target: None,
+            goal_score: None,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRecord {
     pub instr_id: String,

@@ -1,5 +1,11 @@
 //! Small pieces every SVG drawing needs.
 
+/// Series colours, in order (matplotlib's ten).
+pub const COLOURS: [&str; 10] = [
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#d62728", "#8c564b", "#e377c2", "#7f7f7f",
+    "#bcbd22", "#17becf",
+];
+
 /// `s` escaped for SVG text content and attribute values.
 pub fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -86,6 +92,24 @@ pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> (Vec<f64>, usize) {
         .collect();
     let decimals = (-step.log10().floor()).max(0.0) as usize;
     (ticks, decimals)
+}
+
+/// The opening of a white `w` x `h` chart with its title lines centred at the top (14 px,
+/// 18 px apart); the caller adds the rest and `</svg>`.
+pub fn chart_start(w: f64, h: f64, title: &[String]) -> String {
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" \
+         font-family=\"sans-serif\" font-size=\"12\">\n\
+         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+    );
+    s += &text_block(
+        w / 2.0,
+        24.0,
+        18.0,
+        title,
+        "text-anchor=\"middle\" font-size=\"14\"",
+    );
+    s
 }
 
 #[cfg(test)]

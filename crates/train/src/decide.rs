@@ -15,7 +15,7 @@ use crate::tensors::{host, indices};
 use crate::walk::{Choice, Walk};
 use burn::tensor::activation::softmax;
 use me_env::batch::{BatchEnv, Observation};
-use me_report::record::{Mode, StepRecord};
+use me_report::record::StepRecord;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -84,15 +84,7 @@ impl Looper<'_> {
                 )
             });
             walk.note_progress(here, progress);
-            let record = StepRecord {
-                t: walk.moves,
-                viewpoint: g.id(here).to_string(),
-                mode: Mode::Explore,
-                p_explore,
-                progress,
-                target: None,
-                goal_score: None,
-            };
+            let record = StepRecord::explore(walk.moves, g.id(here), p_explore, progress);
             let probs = outs.as_ref().map_or(&[][..], |h| {
                 &h.probs[r * h.width..r * h.width + tok.nodes.len()]
             });
@@ -115,10 +107,12 @@ impl Looper<'_> {
                 _ => None,
             });
             walk.apply(choice, here, record, |v| g.id(v).to_string())?;
-            step.rows.push(i);
-            step.expert.push(expert);
-            step.on_path.push(info.path.contains(&here));
-            step.goal_distance.push(info.goal_distance(g, here));
+            step.push_labels(
+                i,
+                expert,
+                info.path.contains(&here),
+                info.goal_distance(g, here),
+            );
             step.moves.push(o.steps);
             step.words.push(info.tokens.len());
             step.object_target.push(object_target);

@@ -7,6 +7,7 @@ use crate::grounding::chance_grounding;
 use crate::language::WordCache;
 use crate::rollout::{rollout, Drive, RolloutInputs, RolloutOptions};
 use crate::setup::{EpisodeInfo, Setup};
+use crate::threads::in_turn;
 use crate::trainer::derived_seed;
 use burn::prelude::*;
 use me_env::batch::BatchEnv;
@@ -17,8 +18,6 @@ use me_report::record::EpisodeRecord;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 pub struct EvalOutput {
     pub predictions: Vec<Prediction>,
@@ -33,107 +32,117 @@ pub struct EvalOutput {
 /// One evaluated batch: its predictions and episode records.
 type BatchOutput = (Vec<Prediction>, Vec<EpisodeRecord>);
 
-/// Runs `agent` (in validation mode) over `episodes` in batches of `batch`; `tick(n)` after
-/// every batch of `n` episodes; `language` caches the instruction encodings (the agent does
-/// not change during an evaluation, so [`WordCache::frozen`] is always right here). The
-/// `random` policy draws from `seed` (batch `k > 0` from a seed derived from it). The batches
-/// run on `train.workers` threads.
-#[allow(clippy::too_many_arguments)]
-pub fn evaluate(
-    setup: &Setup,
-    agent: &Agent,
-    language: &WordCache,
-    device: &Device,
-    episodes: &[Episode],
-    infos: &[EpisodeInfo],
-    policy: ExploitPolicy,
-    batch: usize,
-    seed: u64,
-    tick: &(dyn Fn(usize) + Sync),
-) -> Result<EvalOutput> {
-    let opts = RolloutOptions {
-        drive: Drive::Argmax,
-        exploit: policy,
-        max_steps: setup.config.train.max_steps,
-        ground: setup.grounds(),
-        names: setup.names.as_deref(),
-        words: setup.match_words.as_deref(),
-        feature_dropout: 0.0,
-        scorer: setup.scorer(),
-    };
-    // Every instruction of the split, encoded in calls of equal-length instructions.
-    let all: Vec<&[u32]> = infos.iter().map(|i| i.tokens.as_slice()).collect();
-    let workers = setup.config.train.workers;
-    language.prefill_on(agent, &all, device, workers);
-    let chunks: Vec<(&[Episode], &[EpisodeInfo])> =
-        episodes.chunks(batch).zip(infos.chunks(batch)).collect();
-    // Batches go to `train.workers` threads in turn; batch `k` draws from its own seed, so
-    // the results do not depend on the worker count.
-    let run = |k: usize| -> Result<BatchOutput> {
-        let (eps, inf) = chunks[k];
+/// An agent (in validation mode) ready to evaluate, with its instruction cache (the agent
+/// does not change during an evaluation, so [`WordCache::frozen`] is always right here) and
+/// its device. Batches of `train.eval_batch` run on `train.workers` threads; the `random`
+/// policy draws from `seed` (batch `k > 0` from a seed derived from it).
+pub struct Evaluator<'a> {
+    pub setup: &'a Setup,
+    pub agent: &'a Agent,
+    pub language: &'a WordCache,
+    pub device: &'a Device,
+}
+
+impl Evaluator<'_> {
+    /// Runs the agent over `episodes` with `policy` and scores it; `tick(n)` after every
+    /// batch of `n` episodes.
+    pub fn evaluate(
+        &self,
+        episodes: &[Episode],
+        infos: &[EpisodeInfo],
+        policy: ExploitPolicy,
+        tick: &(dyn Fn(usize) + Sync),
+    ) -> Result<EvalOutput> {
+        let c = &self.setup.config;
+        // Every instruction of the split, encoded in calls of equal-length instructions.
+        let all: Vec<&[u32]> = infos.iter().map(|i| i.tokens.as_slice()).collect();
+        self.language
+            .prefill_on(self.agent, &all, self.device, c.train.workers);
+        let chunks: Vec<(&[Episode], &[EpisodeInfo])> = episodes
+            .chunks(c.train.eval_batch)
+            .zip(infos.chunks(c.train.eval_batch))
+            .collect();
+        let outputs: Vec<Result<BatchOutput>> = in_turn(chunks.len(), c.train.workers, |k| {
+            let (eps, inf) = chunks[k];
+            let out = self.batch(k, eps, inf, policy)?;
+            tick(eps.len());
+            Ok(out)
+        });
+        let (mut predictions, mut records) = (Vec::new(), Vec::new());
+        for r in outputs {
+            let (p, rec) = r?;
+            predictions.extend(p);
+            records.extend(rec);
+        }
+        self.scored(episodes, predictions, records)
+    }
+
+    /// Batch `k` of an evaluation, on its own seed (so the results do not depend on the
+    /// worker count).
+    fn batch(
+        &self,
+        k: usize,
+        eps: &[Episode],
+        infos: &[EpisodeInfo],
+        policy: ExploitPolicy,
+    ) -> Result<BatchOutput> {
+        let s = self.setup;
+        let seed = s.config.seed;
         let mut rng = ChaCha8Rng::seed_from_u64(match k {
             0 => seed,
             k => derived_seed(seed, "eval-batch", k),
         });
-        let mut env = BatchEnv::new(
-            setup.loaded.world.clone(),
-            setup.features.clone(),
-            eps.to_vec(),
-        )?;
+        let mut env = BatchEnv::new(s.loaded.world.clone(), s.features.clone(), eps.to_vec())?;
         let x = RolloutInputs {
-            agent,
-            infos: inf,
-            spectra: &setup.spectra,
-            language,
-            opts,
-            device,
+            agent: self.agent,
+            infos,
+            spectra: &s.spectra,
+            language: self.language,
+            opts: RolloutOptions {
+                drive: Drive::Argmax,
+                exploit: policy,
+                max_steps: s.config.train.max_steps,
+                ground: s.grounds(),
+                names: s.names.as_deref(),
+                words: s.match_words.as_deref(),
+                feature_dropout: 0.0,
+                scorer: s.scorer(),
+            },
+            device: self.device,
         };
         let r = rollout(x, &mut env, &mut rng)?;
-        tick(eps.len());
         Ok((env.predictions(), r.records))
-    };
-    let workers = workers.clamp(1, chunks.len().max(1));
-    let next = AtomicUsize::new(0);
-    let slots: Vec<Mutex<Option<Result<BatchOutput>>>> =
-        chunks.iter().map(|_| Mutex::new(None)).collect();
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                if k >= chunks.len() {
-                    break;
-                }
-                let r = run(k);
-                *slots[k].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
-            });
-        }
-    });
-    let (mut predictions, mut records) = (Vec::new(), Vec::new());
-    for slot in slots {
-        let r = slot.into_inner().unwrap_or_else(|e| e.into_inner());
-        let (p, rec) = r.expect("every batch ran")?;
-        predictions.extend(p);
-        records.extend(rec);
     }
-    let scored = if episodes.iter().all(Episode::has_goal) {
-        Some(score_split(
-            &setup.loaded.world,
-            episodes,
-            &predictions,
-            Path::new("<agent predictions>"),
-        )?)
-    } else {
-        None
-    };
-    let chance_grounding = scored.as_ref().and_then(|(_, per)| {
-        chance_grounding(&setup.loaded.world.annotations, episodes, &predictions, per)
-    });
-    Ok(EvalOutput {
-        predictions,
-        records,
-        scored,
-        chance_grounding,
-    })
+
+    /// The predictions scored with the standard metrics (when the split has goals), and the
+    /// grounding of a random object at the same stops.
+    fn scored(
+        &self,
+        episodes: &[Episode],
+        predictions: Vec<Prediction>,
+        records: Vec<EpisodeRecord>,
+    ) -> Result<EvalOutput> {
+        let world = &self.setup.loaded.world;
+        let scored = if episodes.iter().all(Episode::has_goal) {
+            Some(score_split(
+                world,
+                episodes,
+                &predictions,
+                Path::new("<agent predictions>"),
+            )?)
+        } else {
+            None
+        };
+        let chance_grounding = scored
+            .as_ref()
+            .and_then(|(_, per)| chance_grounding(&world.annotations, episodes, &predictions, per));
+        Ok(EvalOutput {
+            predictions,
+            records,
+            scored,
+            chance_grounding,
+        })
+    }
 }
 
 /// The `n` episodes evaluated during training: evenly spread over the split (all when 0).

@@ -7,12 +7,12 @@
 //! by the data-parallel workers of an iteration (behind a lock).
 
 use crate::tensors::host;
+use crate::threads::in_turn;
 use burn::prelude::*;
 use burn::tensor::{Bool, TensorData};
 use me_model::tokenizer::TokenBatch;
 use me_model::Agent;
 use std::collections::{BTreeMap, HashMap, HashSet};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 /// Instructions per encoder call of [`WordCache::prefill`].
@@ -97,20 +97,9 @@ impl WordCache {
             let (i, m) = one.tensors(&inner);
             host(lang.forward(i, m))
         };
-        let next = AtomicUsize::new(0);
-        let outs: Vec<Mutex<Vec<f32>>> = jobs.iter().map(|_| Mutex::new(Vec::new())).collect();
-        std::thread::scope(|scope| {
-            for _ in 0..workers.clamp(1, jobs.len()) {
-                scope.spawn(|| loop {
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(job) = jobs.get(k) else { break };
-                    *lock(&outs[k]) = encode(job);
-                });
-            }
-        });
+        let outs = in_turn(jobs.len(), workers, |k| encode(&jobs[k]));
         let mut cache = lock(cache);
         for (one, out) in jobs.into_iter().zip(outs) {
-            let out = out.into_inner().unwrap_or_else(|e| e.into_inner());
             let per = out.len() / one.ids.len();
             for (t, enc) in one.ids.into_iter().zip(out.chunks_exact(per)) {
                 cache.insert(t, enc.to_vec());

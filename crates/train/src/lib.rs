@@ -42,6 +42,7 @@ pub mod rl;
 pub mod rollout;
 pub mod setup;
 pub mod tensors;
+pub mod threads;
 pub mod trainer;
 pub mod views;
 pub mod walk;

@@ -105,6 +105,15 @@ pub struct DecisionStep {
 }
 
 impl DecisionStep {
+    /// A row's episode and labels: the expert's token, whether it stands on the ground-truth
+    /// path and its goal distance.
+    pub fn push_labels(&mut self, row: usize, expert: Option<usize>, on_path: bool, d: f64) {
+        self.rows.push(row);
+        self.expert.push(expert);
+        self.on_path.push(on_path);
+        self.goal_distance.push(d);
+    }
+
     pub fn with_capacity(n: usize) -> Self {
         DecisionStep {
             rows: Vec::with_capacity(n),

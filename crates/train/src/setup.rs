@@ -2,7 +2,9 @@
 //! and its episodes, per-view features, the tokenizer, the agent's architecture, the Scene
 //! Object Spectrum of every viewpoint and the reference SOS of every category (Sec. 3.3).
 
-use crate::config::{FeatureKind, ModelSize, RunConfig, WorldKind, NAMED_NEEDS_MINILM};
+use crate::config::{
+    FeatureKind, ModelConfig, ModelSize, RunConfig, WorldKind, NAMED_NEEDS_MINILM,
+};
 use crate::error::{Result, TrainError};
 use crate::exploit::PathScorer;
 use crate::grounding::soon_target;
@@ -105,6 +107,165 @@ impl Setup {
     }
 }
 
+/// The data directory of a `world = "dir"` run, checked to exist (`None` for the synthetic
+/// world).
+fn data_dir(config: &RunConfig) -> Result<Option<&Path>> {
+    let dir = match config.data.world {
+        WorldKind::Dir => Some(config.data.dir.as_deref().ok_or_else(|| {
+            TrainError::Invalid(
+                "data.world = \"dir\" needs a data directory: pass --data-dir DIR or set \
+                 METAEXPLORE_DATA (scripts/fetch_data.sh fetches one)"
+                    .into(),
+            )
+        })?),
+        WorldKind::Synth => None,
+    };
+    match dir {
+        Some(d) if !d.is_dir() => Err(TrainError::Invalid(format!(
+            "data directory {} does not exist (see scripts/fetch_data.sh)",
+            d.display()
+        ))),
+        _ => Ok(dir),
+    }
+}
+
+/// The language side of the architecture: MiniLM's folder, tokenizer and configuration
+/// (size `minilm`), or the small trainable encoder's.
+struct Language {
+    pretrained: Option<PathBuf>,
+    tokenizer: InstructionTokenizer,
+    bert: BertConfig,
+}
+
+impl Language {
+    fn open(dir: Option<&Path>, m: &ModelConfig) -> Result<Self> {
+        let pretrained = (m.size == ModelSize::Minilm).then(|| {
+            resolve(
+                dir,
+                m.pretrained.as_deref().unwrap_or(Path::new("minilm-l6")),
+            )
+        });
+        let (tokenizer, bert) = match &pretrained {
+            Some(p) => {
+                let tok = InstructionTokenizer::from_file(&p.join("tokenizer.json"), m.max_words)?;
+                (tok, BertConfig::from_hf_json(&p.join("config.json"))?)
+            }
+            None => {
+                let tok =
+                    InstructionTokenizer::from_file(&resolve(dir, &m.tokenizer), m.max_words)?;
+                let bert = BertConfig::new()
+                    .with_vocab_size(tok.vocab_size())
+                    .with_hidden(m.hidden)
+                    .with_heads(m.heads)
+                    .with_layers(m.lang_layers)
+                    .with_intermediate(4 * m.hidden)
+                    .with_max_position(m.max_words.max(128))
+                    .with_activation(non_default(m.activation))
+                    .with_dropout(m.dropout); // the whole model's dropout, the small encoder's too
+                (tok, bert)
+            }
+        };
+        Ok(Language {
+            pretrained,
+            tokenizer,
+            bert,
+        })
+    }
+}
+
+/// The per-view features (`data.features`) with, for the named kinds, the object-name
+/// embeddings and (with `data.word_match`) the instruction-word embeddings.
+struct Views {
+    source: FeatureSource,
+    names: Option<Arc<NameEmbeddings>>,
+    words: Option<Arc<NameEmbeddings>>,
+}
+
+impl Views {
+    fn open(
+        config: &RunConfig,
+        loaded: &Loaded,
+        dir: Option<&Path>,
+        language: &Language,
+        phase: &dyn Fn(&str),
+    ) -> Result<Self> {
+        let kind = config.data.features;
+        // `objpos*`: the BBox objects plus every named objpos object in sight (docs/DESIGN.md 3).
+        let annotations = if kind.dense() {
+            phase("placing objpos objects");
+            Arc::new(dense_annotations(&loaded.world, &config.data.objpos))
+        } else {
+            loaded.world.annotations.clone()
+        };
+        let plain = |source| Views {
+            source,
+            names: None,
+            words: None,
+        };
+        match (kind, &config.data.feature_file) {
+            (FeatureKind::File, Some(f)) => Ok(plain(FeatureSource::File(Arc::new(
+                FeatureFile::open(&resolve(dir, f))?,
+            )))),
+            (FeatureKind::File, None) => Err(TrainError::Invalid(
+                "data.features = \"file\" needs data.feature_file".into(),
+            )),
+            (FeatureKind::Objects | FeatureKind::Objpos, _) => {
+                Ok(plain(FeatureSource::Objects(annotations)))
+            }
+            (FeatureKind::ObjectsNamed | FeatureKind::ObjposNamed, _) => {
+                let p = language
+                    .pretrained
+                    .as_ref()
+                    .ok_or_else(|| TrainError::Invalid(NAMED_NEEDS_MINILM.into()))?;
+                phase("embedding object names");
+                let device = config.model.device.device(false);
+                let embedder = TextEmbedder::load(
+                    &language.tokenizer,
+                    &language.bert,
+                    &p.join("model.safetensors"),
+                    &device,
+                )?;
+                let names = Arc::new(embedder.object_names(&loaded.world.annotations)?);
+                let words = if config.data.word_match {
+                    phase("embedding instruction words");
+                    let vocab = instruction_vocabulary(loaded, config.data.dataset)?;
+                    Some(Arc::new(embedder.embed(&vocab, str::to_string)?))
+                } else {
+                    None
+                };
+                Ok(Views {
+                    source: FeatureSource::NamedObjects {
+                        annotations,
+                        names: names.clone(),
+                        words: words.clone(),
+                    },
+                    names: Some(names),
+                    words,
+                })
+            }
+        }
+    }
+}
+
+/// The SOS of every viewpoint (statistics from the train scans) and the reference SOS of
+/// every category (Sec. 3.3).
+fn spectra_and_references(
+    loaded: &Loaded,
+    sos: &me_sos::SosConfig,
+) -> Result<(NodeSpectra, Vec<Option<Sos>>)> {
+    let world = &loaded.world;
+    let stats = build_stats(world, &loaded.train_scans()?, sos);
+    let maker =
+        SpectrumMaker::new(world, sos, &stats).map_err(|e| TrainError::Invalid(e.to_string()))?;
+    let scans: Vec<String> = world.graphs.keys().cloned().collect();
+    let (spectra, _) = node_spectra(&maker, &scans, || {});
+    let mut ex = maker.extractor();
+    let references = (0..=40u8)
+        .map(|k| me_sos::reference_sos(k, &stats, sos.reference, &mut ex))
+        .collect();
+    Ok((spectra, references))
+}
+
 impl EpisodeInfo {
     /// Geodesic distance from `node` to the nearest goal (infinite without goals).
     pub fn goal_distance(&self, g: &me_env::NavGraph, node: usize) -> f64 {
@@ -148,105 +309,15 @@ impl Setup {
     /// Loads the world, features, tokenizer and spectra. `phase` announces slow steps.
     pub fn open(config: RunConfig, phase: &dyn Fn(&str)) -> Result<Self> {
         let dataset = config.data.dataset;
-        let dir = match config.data.world {
-            WorldKind::Dir => Some(config.data.dir.as_deref().ok_or_else(|| {
-                TrainError::Invalid(
-                    "data.world = \"dir\" needs a data directory: pass --data-dir DIR or set \
-                     METAEXPLORE_DATA (scripts/fetch_data.sh fetches one)"
-                        .into(),
-                )
-            })?),
-            WorldKind::Synth => None,
-        };
-        if let Some(d) = dir {
-            if !d.is_dir() {
-                return Err(TrainError::Invalid(format!(
-                    "data directory {} does not exist (see scripts/fetch_data.sh)",
-                    d.display()
-                )));
-            }
-        }
+        let dir = data_dir(&config)?;
         phase("loading the world");
         let loaded = Loaded::open(dir, &config.data.synth, true)?;
+        let language = Language::open(dir, &config.model)?;
+        let views = Views::open(&config, &loaded, dir, &language, phase)?;
+        let match_words = views.words.filter(|_| grounds(dataset));
         let m = &config.model;
-        let pretrained = (m.size == ModelSize::Minilm).then(|| {
-            resolve(
-                dir,
-                m.pretrained.as_deref().unwrap_or(Path::new("minilm-l6")),
-            )
-        });
-        let (tokenizer, lang) = match &pretrained {
-            Some(p) => {
-                let tok = InstructionTokenizer::from_file(&p.join("tokenizer.json"), m.max_words)?;
-                (tok, BertConfig::from_hf_json(&p.join("config.json"))?)
-            }
-            None => {
-                let tok =
-                    InstructionTokenizer::from_file(&resolve(dir, &m.tokenizer), m.max_words)?;
-                let lang = BertConfig::new()
-                    .with_vocab_size(tok.vocab_size())
-                    .with_hidden(m.hidden)
-                    .with_heads(m.heads)
-                    .with_layers(m.lang_layers)
-                    .with_intermediate(4 * m.hidden)
-                    .with_max_position(m.max_words.max(128))
-                    .with_activation(non_default(m.activation))
-                    .with_dropout(m.dropout); // the whole model's dropout, the small encoder's too
-                (tok, lang)
-            }
-        };
-        let feature_kind = config.data.features;
-        // `objpos*`: the BBox objects plus every named objpos object in sight (docs/DESIGN.md 3).
-        let annotations = if feature_kind.dense() {
-            phase("placing objpos objects");
-            Arc::new(dense_annotations(&loaded.world, &config.data.objpos))
-        } else {
-            loaded.world.annotations.clone()
-        };
-        let (features, names, words) = match (feature_kind, &config.data.feature_file) {
-            (FeatureKind::File, Some(f)) => {
-                let f = resolve(dir, f);
-                (
-                    FeatureSource::File(Arc::new(FeatureFile::open(&f)?)),
-                    None,
-                    None,
-                )
-            }
-            (FeatureKind::ObjectsNamed | FeatureKind::ObjposNamed, _) => {
-                let p = pretrained
-                    .as_ref()
-                    .ok_or_else(|| TrainError::Invalid(NAMED_NEEDS_MINILM.into()))?;
-                phase("embedding object names");
-                let device = m.device.device(false);
-                let embedder =
-                    TextEmbedder::load(&tokenizer, &lang, &p.join("model.safetensors"), &device)?;
-                let names = Arc::new(embedder.object_names(&loaded.world.annotations)?);
-                let words = if config.data.word_match {
-                    phase("embedding instruction words");
-                    let vocab = instruction_vocabulary(&loaded, dataset)?;
-                    Some(Arc::new(embedder.embed(&vocab, str::to_string)?))
-                } else {
-                    None
-                };
-                let source = FeatureSource::NamedObjects {
-                    annotations,
-                    names: names.clone(),
-                    words: words.clone(),
-                };
-                (source, Some(names), words)
-            }
-            (FeatureKind::File, None) => {
-                return Err(TrainError::Invalid(
-                    "data.features = \"file\" needs data.feature_file".into(),
-                ))
-            }
-            (FeatureKind::Objects | FeatureKind::Objpos, _) => {
-                (FeatureSource::Objects(annotations), None, None)
-            }
-        };
-        let match_words = words.filter(|_| grounds(dataset));
-        let agent = AgentConfig::new(lang)
-            .with_view_dim(features.dim())
+        let agent = AgentConfig::new(language.bert)
+            .with_view_dim(views.source.dim())
             .with_pano_layers(m.pano_layers)
             .with_cross_layers(m.cross_layers)
             .with_max_steps((config.train.max_steps + 2).max(32))
@@ -254,21 +325,12 @@ impl Setup {
             .with_map_hidden((m.map_hidden > 0).then_some(m.map_hidden))
             .with_map_heads((m.map_heads > 0).then_some(m.map_heads))
             .with_activation(non_default(m.activation))
-            .with_object_name_dim(names.as_ref().map(|e| e.dim()))
+            .with_object_name_dim(views.names.as_ref().map(|e| e.dim()))
             .with_object_match_dim(match_words.as_ref().map(|_| MATCH_PARTS))
             .with_view_norm(m.view_norm.then_some(true));
         phase("scene object spectra");
-        let world = &loaded.world;
-        let stats = build_stats(world, &loaded.train_scans()?, &config.sos);
-        let maker = SpectrumMaker::new(world, &config.sos, &stats)
-            .map_err(|e| TrainError::Invalid(e.to_string()))?;
-        let scans: Vec<String> = world.graphs.keys().cloned().collect();
-        let (spectra, _) = node_spectra(&maker, &scans, || {});
-        let mut ex = maker.extractor();
-        let references = (0..=40u8)
-            .map(|k| me_sos::reference_sos(k, &stats, config.sos.reference, &mut ex))
-            .collect();
-        let vocab = object_vocab(world, &config.sos);
+        let (spectra, references) = spectra_and_references(&loaded, &config.sos)?;
+        let vocab = object_vocab(&loaded.world, &config.sos);
         let learned = match &config.sos.learned_model {
             Some(p) => Some(load_learned(p, &config.sos)?),
             None => None,
@@ -277,14 +339,14 @@ impl Setup {
             config,
             loaded,
             dataset,
-            features,
-            tokenizer,
+            features: views.source,
+            tokenizer: language.tokenizer,
             agent,
             spectra,
             references,
             vocab,
-            pretrained,
-            names,
+            pretrained: language.pretrained,
+            names: views.names,
             match_words,
             learned,
         })

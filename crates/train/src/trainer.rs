@@ -15,7 +15,7 @@
 use crate::checkpoint::{append, truncate_log, RunDir, RunState};
 use crate::config::{ModelSize, RunConfig};
 use crate::error::{Result, TrainError};
-use crate::evaluate::{eval_subset, evaluate};
+use crate::evaluate::{eval_subset, Evaluator};
 use crate::language::WordCache;
 pub use crate::loading::{architecture_mismatch, initial_agent, load_agent, load_any};
 use crate::log::{IterationLog, ValidationLog};
@@ -99,6 +99,12 @@ fn validate(
         fresh = WordCache::frozen();
         &fresh
     };
+    let evaluator = Evaluator {
+        setup,
+        agent: &valid,
+        language,
+        device: &device,
+    };
     let mut out = Vec::new();
     for (split, eps, infos) in splits {
         let done = std::sync::atomic::AtomicUsize::new(0);
@@ -106,18 +112,7 @@ fn validate(
             let d = done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
             hooks.eval_progress(split, d, eps.len());
         };
-        let r = evaluate(
-            setup,
-            &valid,
-            language,
-            &device,
-            eps,
-            infos,
-            c.train.exploit,
-            c.train.eval_batch,
-            c.seed,
-            &tick,
-        )?;
+        let r = evaluator.evaluate(eps, infos, c.train.exploit, &tick)?;
         if let Some((metrics, _)) = r.scored {
             out.push(ValidationLog {
                 iter: it,
@@ -278,13 +273,55 @@ fn update(
     Ok((agent, log))
 }
 
-/// Trains per the setup's config into its run folder, from `start`. `stop_after`: checkpoint
-/// and return after that many iterations, as if interrupted (a later resume continues the
-/// same schedule). Every checkpoint also refreshes the run's `export/` folder.
+/// When a run stops early, as if interrupted (a later resume continues the same schedule):
+/// after iteration `iters` (counted from the run's start), or after the first iteration that
+/// ends past `seconds` of this session's training (wall time after loading, validations
+/// included: equal wall-time budgets for recipe studies, time-boxed sessions). Both save the
+/// checkpoint and the export; the time stop also validates, so that the budget's last
+/// iterations can give `best.bpk`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Stop {
+    pub iters: Option<usize>,
+    pub seconds: Option<f64>,
+}
+
+impl Stop {
+    /// Whether the session stops after iteration `done`, and whether by the clock.
+    fn now(&self, done: usize, started: Instant) -> (bool, bool) {
+        let clock = self
+            .seconds
+            .is_some_and(|s| started.elapsed().as_secs_f64() >= s);
+        (clock || self.iters == Some(done), clock)
+    }
+}
+
+/// Saves `best.bpk` when the selection split's SPL in `evals` beats the run's best.
+fn keep_best(
+    run: &RunDir,
+    agent: &Agent,
+    state: &mut RunState,
+    evals: &[ValidationLog],
+    select: &str,
+    done: usize,
+) -> Result<()> {
+    let spl = evals
+        .iter()
+        .find(|v| v.split == select)
+        .map(|v| v.metrics.spl);
+    if let Some(spl) = spl.filter(|&s| state.best_spl.is_none_or(|b| s > b)) {
+        state.best_spl = Some(spl);
+        state.best_iter = Some(done);
+        run.save_best(agent)?;
+    }
+    Ok(())
+}
+
+/// Trains per the setup's config into its run folder, from `start`, until the schedule ends
+/// or `stop` says so. Every checkpoint also refreshes the run's `export/` folder.
 pub fn train(
     setup: &Setup,
     start: &Start,
-    stop_after: Option<usize>,
+    stop: Stop,
     hooks: &dyn TrainHooks,
 ) -> Result<TrainReport> {
     let c = &setup.config;
@@ -299,6 +336,7 @@ pub fn train(
     let run = RunDir::new(&t.out)?;
     let (mut optim, mut state) = open_run(&run, setup, &mut agent, start)?;
     let seconds_before = state.seconds;
+    let budget_clock = Instant::now();
     let log_path = run.path("metrics.jsonl");
     let own = if c.model.freeze_language {
         WordCache::frozen()
@@ -334,28 +372,21 @@ pub fn train(
         hooks.iteration(&log);
         append(&log_path, &[log])?;
         let done = it + 1;
+        let (stops, by_clock) = stop.now(done, budget_clock);
         let at_checkpoint = done % t.checkpoint_every == 0 || done == total;
-        if at_checkpoint {
+        if at_checkpoint || by_clock {
             hooks.phase("evaluating");
             last_eval = validate(setup, &agent, language, &data.splits, done, hooks)?;
-            let spl = last_eval
-                .iter()
-                .find(|v| v.split == t.select_split)
-                .map(|v| v.metrics.spl);
-            if let Some(spl) = spl.filter(|&s| state.best_spl.is_none_or(|b| s > b)) {
-                state.best_spl = Some(spl);
-                state.best_iter = Some(done);
-                run.save_best(&agent)?;
-            }
+            keep_best(&run, &agent, &mut state, &last_eval, &t.select_split, done)?;
             append(&log_path, &last_eval)?;
         }
-        if at_checkpoint || stop_after == Some(done) {
+        if at_checkpoint || stops {
             state.checkpoint_at(done);
             state.seconds = seconds_before + started.elapsed().as_secs_f64();
             run.save(&agent, &optim, &state)?;
             run.save_export(&agent, &setup.agent, &state, !exports_without_language(c))?;
         }
-        if stop_after == Some(done) {
+        if stops {
             break;
         }
     }

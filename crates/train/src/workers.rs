@@ -10,6 +10,7 @@ use crate::iteration::{iteration, worker_seed, Shard};
 use crate::language::WordCache;
 use crate::log::ShardLog;
 use crate::setup::{EpisodeInfo, Setup};
+use crate::threads::on_workers;
 use burn::module::Module;
 use burn::optim::{GradientsAccumulator, GradientsParams};
 use burn::prelude::*;
@@ -68,18 +69,9 @@ pub fn batch_gradients(
             ShardLog::merge(vec![(shards[0].eps.len(), log)]),
         ));
     }
-    let results: Vec<Result<(f32, GradientsParams, ShardLog)>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = shards
-            .iter()
-            .map(|shard| {
-                let fork = agent.clone().fork(device);
-                scope.spawn(move || shard_gradients(setup, &fork, language, shard, it, device))
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-            .collect()
+    let forks: Vec<Agent> = shards.iter().map(|_| agent.clone().fork(device)).collect();
+    let results = on_workers(shards.len(), |w| {
+        shard_gradients(setup, &forks[w], language, &shards[w], it, device)
     });
     let mut acc = GradientsAccumulator::<Agent>::new();
     let (mut loss, mut logs) = (0.0, Vec::new());
