@@ -50,9 +50,10 @@ pub struct TrainArgs {
     /// continues the same schedule).
     #[arg(long, value_name = "N")]
     pub stop_after: Option<usize>,
-    /// Checkpoint and exit once this session has trained this many minutes (wall time after
-    /// loading, validations included; checked after every iteration): equal wall-time budgets for recipe studies
-    /// (scripts/recipe_study.sh), time-boxed sessions. `--resume` later continues.
+    /// Checkpoint (with a validation) and exit once this session has trained this many
+    /// minutes (wall time after loading, validations included; checked after every
+    /// iteration): equal wall-time budgets for recipe studies (scripts/recipe_study.sh),
+    /// time-boxed sessions. `--resume` later continues.
     #[arg(long, value_name = "M")]
     pub stop_after_minutes: Option<f64>,
 }

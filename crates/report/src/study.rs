@@ -77,13 +77,12 @@ pub fn read_variant(dir: &Path, name: &str) -> Result<Variant, String> {
     }
     // The trainer's own choice of best.bpk (by its `select_split`); the log's val_seen
     // maximum when the run folder is gone.
-    let state = std::fs::read_to_string(dir.join("state.json"))
+    let best_iter = std::fs::read_to_string(dir.join("state.json"))
         .ok()
-        .and_then(|t| serde_json::from_str::<Value>(&t).ok());
-    let best_iter = match state.as_ref().map(|v| &v["best_iter"]) {
-        Some(b) if b.is_u64() => b.as_u64().map(|b| b as usize),
-        _ => best.map(|b| b.1),
-    };
+        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+        .and_then(|v| v["best_iter"].as_u64())
+        .map(|b| b as usize)
+        .or(best.map(|b| b.1));
     let eval = dir.join("eval");
     Ok(Variant {
         name: name.to_string(),

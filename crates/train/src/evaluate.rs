@@ -35,7 +35,7 @@ type BatchOutput = (Vec<Prediction>, Vec<EpisodeRecord>);
 /// An agent (in validation mode) ready to evaluate, with its instruction cache (the agent
 /// does not change during an evaluation, so [`WordCache::frozen`] is always right here) and
 /// its device. Batches of `train.eval_batch` run on `train.workers` threads; the `random`
-/// policy draws from `seed` (batch `k > 0` from a seed derived from it).
+/// policy draws from the config's `seed` (batch `k > 0` from a seed derived from it).
 pub struct Evaluator<'a> {
     pub setup: &'a Setup,
     pub agent: &'a Agent,

@@ -38,7 +38,7 @@ pub fn in_turn<T: Send>(n: usize, workers: usize, run: impl Fn(usize) -> T + Syn
     }
     let next = AtomicUsize::new(0);
     let slots: Vec<Mutex<Option<T>>> = (0..n).map(|_| Mutex::new(None)).collect();
-    on_workers(workers.clamp(1, n.max(1)), |_| loop {
+    on_workers(workers.min(n), |_| loop {
         let k = next.fetch_add(1, Ordering::Relaxed);
         if k >= n {
             break;
