@@ -32,6 +32,14 @@ mkdir -p "$OUT"
     --checkpoint checkpoints/published/r2r_match/agent.safetensors \
     --split val_unseen --exploit none --blind --out "$OUT/blind/r2r_match"
 
+# The word-match agent after 4,500 more DAgger iterations (docs/RESULTS.md "A longer DAgger run").
+"$BIN" eval --config checkpoints/published/r2r_match_long/run-config.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/r2r_match_long/agent.safetensors \
+    --split val_seen,val_unseen --exploit all --out "$OUT/r2r_match_long"
+"$BIN" eval --config checkpoints/published/r2r_match_long/run-config.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/r2r_match_long/agent.safetensors \
+    --split val_unseen --exploit none,spectral --blind --out "$OUT/blind/r2r_match_long"
+
 # The blindness check (docs/RESULTS.md "Blindness"): every view feature zeroed.
 for policy in none spectral; do
     "$BIN" eval --config configs/r2r_dagger.toml --data-dir "$DATA" \

@@ -213,6 +213,24 @@ fn the_published_r2r_match_checkpoint_reproduces_its_numbers() {
     );
 }
 
+/// The word-match agent after 4,500 more DAgger iterations (docs/RESULTS.md "A longer DAgger
+/// run"), selected by val_seen SPL.
+#[test]
+fn the_published_r2r_match_long_checkpoint_reproduces_its_numbers() {
+    published_reproduces(
+        "checkpoints/published/r2r_match_long/run-config.toml",
+        "checkpoints/published/r2r_match_long/agent.safetensors",
+        48,
+        &[
+            ("sr", 25.0),
+            ("spl", 18.105098512982764),
+            ("tl", 21.10244520813278),
+            ("ne", 6.858837393559592),
+            ("osr", 58.333333333333336),
+        ],
+    );
+}
+
 #[test]
 fn the_published_reverie_match_checkpoint_reproduces_its_numbers() {
     published_reproduces(

@@ -37,8 +37,8 @@ impl burn::module::ModuleVisitor for Materialize {
 }
 
 /// Runs every lazy parameter initialiser now, in module order. burn draws a fresh module's
-/// weights on first use; a data-parallel worker's fork of a never-used agent would draw its
-/// own (different) weights, so the agent must exist in full before the first fork.
+/// weights on first use; a data-parallel worker's copy of a never-used agent would draw its
+/// own (different) weights, so the agent must exist in full before the first copy.
 pub fn materialize<M: Module>(module: &M) {
     module.visit(&mut Materialize);
 }

@@ -5,7 +5,7 @@
 //!
 //! Both cores: the batch is split over `train.workers` threads (data parallel), each rolling
 //! out its share forward-only and differentiating one batched pass over all of its recorded
-//! decisions ([`crate::replay`]) on its own fork of the agent; the gradients are summed
+//! decisions ([`crate::replay`]) on its own copy of the agent ([`crate::workers::worker_copy`]); the gradients are summed
 //! before one optimiser step.
 //!
 //! Determinism: iteration `i` draws its batch, and each worker its sampling and dropout
