@@ -5,8 +5,8 @@
 //!
 //! Both cores: the batch is split over `train.workers` threads (data parallel), each rolling
 //! out its share forward-only and differentiating one batched pass over all of its recorded
-//! decisions ([`crate::replay`]) on its own copy of the agent ([`crate::workers::worker_copy`]); the gradients are summed
-//! before one optimiser step.
+//! decisions ([`crate::replay`]) on its own copy of the agent
+//! ([`crate::workers::worker_copy`]); the gradients are summed before one optimiser step.
 //!
 //! Determinism: iteration `i` draws its batch, and each worker its sampling and dropout
 //! masks, from seeds derived from (`seed`, `i`, worker) only, so a resumed run repeats an

@@ -79,9 +79,9 @@ pub fn batch_gradients(
             ShardLog::merge(vec![(shards[0].eps.len(), log)]),
         ));
     }
-    let forks: Vec<Agent> = shards.iter().map(|_| worker_copy(agent)).collect();
+    let copies: Vec<Agent> = shards.iter().map(|_| worker_copy(agent)).collect();
     let results = on_workers(shards.len(), |w| {
-        shard_gradients(setup, &forks[w], language, &shards[w], it, device)
+        shard_gradients(setup, &copies[w], language, &shards[w], it, device)
     });
     let mut acc = GradientsAccumulator::<Agent>::new();
     let (mut loss, mut logs) = (0.0, Vec::new());
@@ -144,7 +144,7 @@ mod tests {
     }
 
     /// `Module::fork` left recorded steps behind at every iteration, which made every later
-    /// backward pass slower: by iteration 2,000 about 30 times slower than at 100.
+    /// backward pass slower: in its place the late window took 53 times as long as the early one.
     #[test]
     fn iterations_on_worker_copies_do_not_slow_down() {
         let dev = me_model::DeviceKind::Flex.device(true);
