@@ -253,27 +253,110 @@ fn published_reproduces(config: &str, checkpoint: &str, limit: usize, want: &[(&
     let Some(data) = data_with_minilm() else {
         return;
     };
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
-    let m = json(&ok(&[
+    let m = published_eval(&data, config, checkpoint, limit, &[], dir.path());
+    assert_metrics(checkpoint, &m[0]["metrics"], want);
+}
+
+/// `--stop-rule best_stop` (DUET's end of episode) on the long agent: every episode that
+/// walked on after its stop ends at the viewpoint of its highest stop probability among its
+/// decisions, and the 48 episodes give the numbers docs/RESULTS.md reports ("Where episodes
+/// end"); with `here` they score SR 25.0 (above).
+#[test]
+fn best_stop_ends_at_the_most_confident_stop_on_real_data() {
+    let Some(data) = data_with_minilm() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let checkpoint = "checkpoints/published/r2r_match_long/agent.safetensors";
+    let m = published_eval(
+        &data,
+        "checkpoints/published/r2r_match_long/run-config.toml",
+        checkpoint,
+        48,
+        &["--stop-rule", "best_stop"],
+        dir.path(),
+    );
+    assert_eq!(m[0]["stop_rule"], "best_stop");
+    assert_metrics(
+        checkpoint,
+        &m[0]["metrics"],
+        &[
+            ("sr", 39.58333333333333),
+            ("spl", 22.029874513311732),
+            ("tl", 23.40502484334434),
+            ("ne", 6.0469281098342025),
+            ("osr", 58.333333333333336),
+        ],
+    );
+    let text =
+        std::fs::read_to_string(dir.path().join("val_unseen.spectral.episodes.jsonl")).unwrap();
+    let mut walked_back = 0;
+    for line in text.lines() {
+        let r: serde_json::Value = serde_json::from_str(line).unwrap();
+        let Some(end) = r["ended_at"].as_str() else {
+            continue;
+        };
+        // The latest stop probability at each viewpoint, in the order first decided at.
+        let mut latest: Vec<(String, f64)> = Vec::new();
+        for st in r["steps"].as_array().unwrap() {
+            let (v, p) = (
+                st["viewpoint"].as_str().unwrap(),
+                st["p_stop"].as_f64().unwrap(),
+            );
+            match latest.iter_mut().find(|x| x.0 == v) {
+                Some(x) => x.1 = p,
+                None => latest.push((v.to_string(), p)),
+            }
+        }
+        let best = latest
+            .iter()
+            .fold(&latest[0], |b, x| if x.1 > b.1 { x } else { b });
+        assert_eq!(
+            end, best.0,
+            "{}: ended at {end}, not at its best stop",
+            r["instr_id"]
+        );
+        walked_back += 1;
+    }
+    assert!(walked_back > 0, "no episode walked back");
+}
+
+/// `eval --exploit spectral` with `extra` arguments, into `out`.
+fn published_eval(
+    data: &std::path::Path,
+    config: &str,
+    checkpoint: &str,
+    limit: usize,
+    extra: &[&str],
+    out: &std::path::Path,
+) -> serde_json::Value {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let (config, checkpoint) = (root.join(config), root.join(checkpoint));
+    let limit = limit.to_string();
+    let mut args = vec![
         "eval",
         "--config",
-        s(&root.join(config)),
+        s(&config),
         "--data-dir",
-        s(&data),
+        s(data),
         "--checkpoint",
-        s(&root.join(checkpoint)),
+        s(&checkpoint),
         "--split",
         "val_unseen",
         "--limit",
-        &limit.to_string(),
+        &limit,
         "--exploit",
         "spectral",
         "--json",
         "--out",
-        s(dir.path()),
-    ]));
-    let got = &m[0]["metrics"];
+        s(out),
+    ];
+    args.extend_from_slice(extra);
+    json(&ok(&args))
+}
+
+fn assert_metrics(checkpoint: &str, got: &serde_json::Value, want: &[(&str, f64)]) {
     for &(k, w) in want {
         let v = got[k].as_f64().unwrap();
         assert!(

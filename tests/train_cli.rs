@@ -137,8 +137,38 @@ fn train_eval_export_and_reload() {
     let ep = json(first.lines().next().unwrap());
     let step = &ep["steps"][0];
     assert!(
-        step["p_explore"].is_number() && step["progress"].is_number(),
+        step["p_explore"].is_number() && step["progress"].is_number() && step["p_stop"].is_number(),
         "{step}"
+    );
+    // The stop rule: reported with the metrics, and an unknown rule is refused by name.
+    let eval_with = |rule: &str| {
+        common::run(&[
+            "eval",
+            "--config",
+            &cfg,
+            "--checkpoint",
+            s(&st),
+            "--split",
+            "val_unseen",
+            "--exploit",
+            "none",
+            "--stop-rule",
+            rule,
+            "--out",
+            s(&dir.path().join("eval3")),
+            "--json",
+        ])
+    };
+    let best = eval_with("best_progress");
+    assert!(best.status.success(), "{}", stderr(&best));
+    let m3 = json(&String::from_utf8_lossy(&best.stdout));
+    assert_eq!(m3[0]["stop_rule"], "best_progress");
+    let bad = eval_with("nowhere");
+    assert!(!bad.status.success());
+    assert!(
+        stderr(&bad).contains("--stop-rule nowhere"),
+        "{}",
+        stderr(&bad)
     );
     // The pictures: the episode's map (eval folder of the run) and the training curves.
     let id = ep["instr_id"].as_str().unwrap();

@@ -11,6 +11,7 @@ use me_train::evaluate::Evaluator;
 use me_train::exploit::ExploitPolicy;
 use me_train::language::WordCache;
 use me_train::trainer::load_agent;
+use me_train::walk::StopRule;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -46,6 +47,12 @@ pub struct EvalArgs {
     /// that loses nothing navigates on language and graph geometry alone.
     #[arg(long)]
     pub blind: bool,
+    /// Where an episode ends once the agent stops or runs out of steps (overrides
+    /// `train.stop_rule`): `here` (Algorithm 1), `best_stop` (walk back to the visited node
+    /// where the stop probability was highest, as DUET does) or `best_progress` (to the one
+    /// with the highest progress estimate). The walk back counts in TL, SPL and nDTW.
+    #[arg(long, value_name = "RULE")]
+    pub stop_rule: Option<String>,
 }
 
 const TABLE3: [ExploitPolicy; 7] = [
@@ -66,7 +73,11 @@ fn policy_name(p: ExploitPolicy) -> String {
 }
 
 pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
-    let c = load_config(&a.config)?;
+    let mut c = load_config(&a.config)?;
+    if let Some(r) = &a.stop_rule {
+        c.train.stop_rule = serde_json::from_value(json!(r.trim()))
+            .map_err(|_| anyhow!("--stop-rule {r}: use here, best_stop or best_progress"))?;
+    }
     let policies = parse_policies(a.exploit.as_deref(), &c)?;
     if policies.contains(&ExploitPolicy::Learned) && c.sos.learned_model.is_none() {
         return Err(anyhow!(
@@ -124,6 +135,14 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
         }
     }
     let mut md = eval_table(&all, setup.dataset);
+    if setup.config.train.stop_rule != StopRule::Here {
+        md.push_str(&format!(
+            "\nStop rule: {} (episodes end at the node it picks).\n",
+            json!(setup.config.train.stop_rule)
+                .as_str()
+                .unwrap_or_default()
+        ));
+    }
     if a.blind {
         let drops = blindness(&all);
         md.push_str("\nBlindness check (real features minus zeroed ones):\n");
@@ -235,6 +254,7 @@ impl EvalRun<'_> {
         let entry = json!({
             "split": self.split, "exploit": name, "episodes": eps.len(),
             "features": if self.blind { "zeros" } else { "real" },
+            "stop_rule": evaluator.setup.config.train.stop_rule,
             "seconds": secs, "metrics": metrics, "chance_grounding": r.chance_grounding,
             "checkpoint": self.checkpoint.display().to_string(),
         });

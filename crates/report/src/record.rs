@@ -20,6 +20,9 @@ pub struct StepRecord {
     pub mode: Mode,
     pub p_explore: f32,
     pub progress: f32,
+    /// The stop token's exploration probability (0 when the teacher drives).
+    #[serde(default)]
+    pub p_stop: f32,
     /// Node the decision heads for (`None` = stop).
     pub target: Option<String>,
     /// Exploitation only: the local goal's score under the policy (S_nav for `spectral`).
@@ -29,13 +32,14 @@ pub struct StepRecord {
 impl StepRecord {
     /// A decision at `viewpoint` after `t` moves, recorded as exploration until the choice
     /// sets its mode and target.
-    pub fn explore(t: usize, viewpoint: &str, p_explore: f32, progress: f32) -> Self {
+    pub fn explore(t: usize, viewpoint: &str, p_explore: f32, progress: f32, p_stop: f32) -> Self {
         StepRecord {
             t,
             viewpoint: viewpoint.to_string(),
             mode: Mode::Explore,
             p_explore,
             progress,
+            p_stop,
             target: None,
             goal_score: None,
         }
@@ -56,6 +60,10 @@ pub struct EpisodeRecord {
     /// The object named as the target at the final node (REVERIE), by its id.
     #[serde(default)]
     pub object: Option<String>,
+    /// The node the stop rule walked to after the agent stopped (`train.stop_rule`), when it
+    /// was not where the agent stood.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ended_at: Option<String>,
 }
 
 impl EpisodeRecord {

@@ -134,6 +134,7 @@ mod tests {
                 mode: Mode::Exploit,
                 p_explore: 0.2,
                 progress: 0.4,
+                p_stop: 0.1,
                 target: Some(id(5)),
                 goal_score: Some(0.125),
             }],
@@ -141,6 +142,7 @@ mod tests {
             map: vec![(id(0), true), (id(1), true), (id(5), false)],
             stopped: true,
             object: None,
+            ended_at: None,
         };
         let svg = episode_svg(
             &g,
@@ -164,6 +166,7 @@ mod tests {
             map: vec![],
             stopped: true,
             object: None,
+            ended_at: None,
         };
         let title = "walk down the long hallway past the kitchen and the dining table ".repeat(4);
         let svg = episode_svg(&g, &rec, &[], &[], &title);

@@ -12,7 +12,7 @@ use crate::map::MapTokens;
 use crate::rollout::{DecisionStep, Drive, Looper};
 use crate::setup::EpisodeInfo;
 use crate::tensors::{host, indices};
-use crate::walk::{Choice, Walk};
+use crate::walk::{Choice, NodeScore, Walk};
 use burn::tensor::activation::softmax;
 use me_env::batch::{BatchEnv, Observation};
 use me_report::record::StepRecord;
@@ -28,6 +28,37 @@ struct HostOutputs {
     progress: Vec<f32>,
     /// `[R, O]` object logits and `O`, with grounding.
     objects: Option<(usize, Vec<f32>)>,
+}
+
+/// One row's share of [`HostOutputs`]; the teacher's rows (no model step) explore with no
+/// probabilities, `P_explore` 1 and progress 0.
+struct RowOutputs<'a> {
+    /// Over the row's tokens.
+    probs: &'a [f32],
+    p_explore: f32,
+    progress: f32,
+    /// Over the `O` object slots, with grounding.
+    objects: Option<&'a [f32]>,
+}
+
+impl<'a> RowOutputs<'a> {
+    /// Row `r`, whose map has `n` tokens.
+    fn of(h: Option<&'a HostOutputs>, r: usize, n: usize) -> Self {
+        match h {
+            None => RowOutputs {
+                probs: &[],
+                p_explore: 1.0,
+                progress: 0.0,
+                objects: None,
+            },
+            Some(h) => RowOutputs {
+                probs: &h.probs[r * h.width..r * h.width + n],
+                p_explore: h.p_explore[r],
+                progress: h.progress[r],
+                objects: h.objects.as_ref().map(|(w, l)| &l[r * w..(r + 1) * w]),
+            },
+        }
+    }
 }
 
 /// The deciding rows of one step: who they are and what they see.
@@ -70,24 +101,19 @@ impl Looper<'_> {
             let tok = &tokens[r];
             let walk = &mut walks[i];
             let expert = (!info.goals.is_empty()).then(|| teacher_token(g, tok, here, &info.goals));
-            let (p_explore, progress) = outs
-                .as_ref()
-                .map_or((1.0, 0.0), |h| (h.p_explore[r], h.progress[r]));
+            let out = RowOutputs::of(outs.as_ref(), r, tok.nodes.len());
             let object_target = objects.get(r).and_then(|objs| {
-                let logits = outs.as_ref().and_then(|h| h.objects.as_ref());
-                ground_row(
-                    walk,
-                    objs,
-                    logits.map(|(w, l)| &l[r * w..r * w + objs.len()]),
-                    here,
-                    info,
-                )
+                let logits = out.objects.map(|l| &l[..objs.len()]);
+                ground_row(walk, objs, logits, here, info)
             });
-            walk.note_progress(here, progress);
-            let record = StepRecord::explore(walk.moves, g.id(here), p_explore, progress);
-            let probs = outs.as_ref().map_or(&[][..], |h| {
-                &h.probs[r * h.width..r * h.width + tok.nodes.len()]
+            let (p_explore, progress, probs) = (out.p_explore, out.progress, out.probs);
+            let p_stop = probs.first().copied().unwrap_or(0.0);
+            walk.note_scores(NodeScore {
+                node: here,
+                p_stop,
+                progress,
             });
+            let record = StepRecord::explore(walk.moves, g.id(here), p_explore, progress, p_stop);
             let choice = self.choose(
                 ChoiceInputs {
                     walk,
@@ -163,12 +189,14 @@ impl Looper<'_> {
                 .filter(|&j| x.tokens.allowed[j])
                 .filter_map(|j| Some((x.tokens.nodes[j]?, x.probs[j])))
                 .collect();
+            let progress: Vec<(usize, f32)> =
+                x.walk.scores.iter().map(|s| (s.node, s.progress)).collect();
             let ctx = GoalContext {
                 graph: x.env.graph(x.episode),
                 map: &x.walk.map,
                 start: x.info.start,
                 current: x.obs.node,
-                progress: &x.walk.progress,
+                progress: &progress,
                 spectra: self
                     .x
                     .spectra
@@ -213,7 +241,7 @@ fn ground_row(
     info: &EpisodeInfo,
 ) -> Option<usize> {
     if let Some(l) = logits.filter(|_| !objs.is_empty()) {
-        walk.object = Some((here, objs.named(argmax(l))));
+        walk.note_object(here, objs.named(argmax(l)));
     }
     if !info.goals.contains(&here) {
         return None;

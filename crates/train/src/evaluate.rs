@@ -107,6 +107,7 @@ impl Evaluator<'_> {
                 words: s.match_words.as_deref(),
                 feature_dropout: 0.0,
                 scorer: s.scorer(),
+                stop_rule: s.config.train.stop_rule,
             },
             device: self.device,
         };

@@ -14,6 +14,7 @@ use crate::rl::RewardKind;
 use crate::rollout::{rollout, Drive, Rollout, RolloutInputs, RolloutOptions};
 use crate::setup::{EpisodeInfo, Setup};
 use crate::trainer::derived_seed;
+use crate::walk::StopRule;
 use burn::prelude::*;
 use me_env::batch::BatchEnv;
 use me_env::episode::SUCCESS_RADIUS;
@@ -139,6 +140,7 @@ impl ShardRun<'_> {
                 words: s.match_words.as_deref(),
                 feature_dropout: t.feature_dropout,
                 scorer: s.scorer(),
+                stop_rule: StopRule::Here,
             },
             device: &self.inner,
         };

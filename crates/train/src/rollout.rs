@@ -15,7 +15,7 @@ use crate::map::MapTokens;
 use crate::setup::EpisodeInfo;
 use crate::tensors::host;
 use crate::views::{nav_types, panorama_batch};
-use crate::walk::Walk;
+use crate::walk::{StopRule, Walk};
 use burn::prelude::*;
 use me_env::batch::{Action, BatchEnv, Observation};
 use me_env::geometry::VIEWS;
@@ -60,6 +60,10 @@ pub struct RolloutOptions<'a> {
     pub feature_dropout: f64,
     /// The path score of the `spectral` and `learned` policies.
     pub scorer: PathScorer<'a>,
+    /// Where an episode ends once it stops (evaluation's `train.stop_rule`; training
+    /// rollouts stop where they stand: the walk to another node makes no decision to learn
+    /// from, and A2C rewards the agent's own stop).
+    pub stop_rule: StopRule,
 }
 
 /// Per episode, a mask over the `f` feature channels (see [`RolloutOptions::feature_dropout`]);
@@ -208,7 +212,7 @@ pub fn rollout(x: RolloutInputs<'_>, env: &mut BatchEnv, rng: &mut ChaCha8Rng) -
     let mut walks: Vec<Walk> = env
         .episodes()
         .iter()
-        .map(|e| Walk::new(e, looper.dim))
+        .map(|e| Walk::new(e, looper.dim, x.opts.stop_rule))
         .collect();
     let mut decisions = Vec::new();
     let mut panoramas = Vec::new();
@@ -220,7 +224,7 @@ pub fn rollout(x: RolloutInputs<'_>, env: &mut BatchEnv, rng: &mut ChaCha8Rng) -
             break;
         }
         for &i in &live {
-            walks[i].check_budget(x.opts.max_steps, cap, x.opts.ground);
+            walks[i].check_budget(env.node(i), x.opts.max_steps, cap, x.opts.ground);
         }
         // Observe only who needs it: walking a plan through visited nodes needs nothing.
         let active: Vec<usize> = live
@@ -333,14 +337,11 @@ fn finish(
         .into_iter()
         .enumerate()
         .map(|(i, mut w)| {
-            let named = w
-                .object
-                .take()
-                .filter(|(n, _)| *n == env.node(i))
-                .map(|x| x.1);
+            let named = w.object_at(env.node(i));
             w.record.object = named.as_ref().map(|o| o.id.clone());
             env.set_object(i, named);
             let g = env.graph(i);
+            w.record.ended_at = w.finishing.map(|v| g.id(v).to_string());
             w.record.counted_moves = w.moves;
             w.record.map = w
                 .map

@@ -20,6 +20,7 @@ use me_train::objective::{a2c_objective, dagger_objective, A2cSettings};
 use me_train::replay::{replay, Grouping};
 use me_train::rollout::{rollout, Drive, Rollout, RolloutInputs, RolloutOptions};
 use me_train::setup::{EpisodeInfo, Setup};
+use me_train::walk::StopRule;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
@@ -187,6 +188,7 @@ fn batched_equals_step_by_step(setup: Setup) {
             words: setup.match_words.as_deref(),
             feature_dropout: 0.0,
             scorer: setup.scorer(),
+            stop_rule: StopRule::Here,
         },
         device: &inner,
     };

@@ -3,6 +3,7 @@
 
 use crate::exploit::ExploitPolicy;
 use crate::rl::RewardKind;
+use crate::walk::StopRule;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -57,6 +58,11 @@ pub struct TrainConfig {
     /// A2C's reward recipe (`crate::rl`): `fidelity` (VLN-HAMT's) or `progress`.
     pub a2c_reward: RewardKind,
     pub exploit: ExploitPolicy,
+    /// Where an evaluated episode ends once the agent stops or its budget runs out: `here`
+    /// (Algorithm 1), `best_stop` (the visited node of highest stop probability, as DUET)
+    /// or `best_progress` (of highest progress estimate). Training rollouts always stop
+    /// where they stand.
+    pub stop_rule: StopRule,
     /// Teacher rollouts leave the ground-truth path at a step with this probability
     /// (mode-selector demonstrations).
     pub detour: f64,
@@ -111,6 +117,7 @@ impl Default for TrainConfig {
             entropy: 0.01,
             a2c_reward: RewardKind::Fidelity,
             exploit: ExploitPolicy::Spectral,
+            stop_rule: StopRule::Here,
             detour: 0.2,
             feature_dropout: 0.0,
             init: None,
