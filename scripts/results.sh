@@ -40,6 +40,19 @@ mkdir -p "$OUT"
     --checkpoint checkpoints/published/r2r_match_long/agent.safetensors \
     --split val_unseen --exploit none,spectral --blind --out "$OUT/blind/r2r_match_long"
 
+# Where episodes end (docs/RESULTS.md "Where episodes end"): DUET's best-stop rule and the
+# progress monitor's, with the blindness check, and on REVERIE.
+for rule in best_stop best_progress; do
+    "$BIN" eval --config checkpoints/published/r2r_match_long/run-config.toml --data-dir "$DATA" \
+        --checkpoint checkpoints/published/r2r_match_long/agent.safetensors \
+        --split val_seen,val_unseen --exploit none,spectral --blind --stop-rule "$rule" \
+        --out "$OUT/stop_rule/r2r_match_long.$rule"
+    "$BIN" eval --config configs/reverie_match.toml --data-dir "$DATA" \
+        --checkpoint checkpoints/published/reverie_match/agent.safetensors \
+        --split val_seen,val_unseen --exploit none,spectral --stop-rule "$rule" \
+        --out "$OUT/stop_rule/reverie_match.$rule"
+done
+
 # The blindness check (docs/RESULTS.md "Blindness"): every view feature zeroed.
 for policy in none spectral; do
     "$BIN" eval --config configs/r2r_dagger.toml --data-dir "$DATA" \
