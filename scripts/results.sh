@@ -53,6 +53,18 @@ for rule in best_stop best_progress; do
         --out "$OUT/stop_rule/reverie_match.$rule"
 done
 
+# REVERIE stage 2, DAgger from the word-match REVERIE agent (docs/RESULTS.md "REVERIE: DAgger
+# from the word-match agent"); its config ends episodes at the most confident stop.
+"$BIN" eval --config checkpoints/published/reverie_match_dagger/run-config.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/reverie_match_dagger/agent.safetensors \
+    --split val_seen,val_unseen --exploit all --out "$OUT/reverie_match_dagger"
+"$BIN" eval --config checkpoints/published/reverie_match_dagger/run-config.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/reverie_match_dagger/agent.safetensors \
+    --split val_unseen --exploit none,spectral --blind --out "$OUT/blind/reverie_match_dagger"
+"$BIN" eval --config checkpoints/published/reverie_match_dagger/run-config.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/reverie_match_dagger/agent.safetensors \
+    --split val_unseen --exploit spectral --stop-rule here --out "$OUT/stop_rule/reverie_match_dagger.here"
+
 # The blindness check (docs/RESULTS.md "Blindness"): every view feature zeroed.
 for policy in none spectral; do
     "$BIN" eval --config configs/r2r_dagger.toml --data-dir "$DATA" \

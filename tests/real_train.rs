@@ -247,6 +247,25 @@ fn the_published_reverie_match_checkpoint_reproduces_its_numbers() {
     );
 }
 
+/// The word-match REVERIE agent after DAgger (docs/RESULTS.md "REVERIE: DAgger from the
+/// word-match agent"), selected by val_seen SPL at 4,450; its config ends episodes at the most
+/// confident stop.
+#[test]
+fn the_published_reverie_match_dagger_checkpoint_reproduces_its_numbers() {
+    published_reproduces(
+        "checkpoints/published/reverie_match_dagger/run-config.toml",
+        "checkpoints/published/reverie_match_dagger/agent.safetensors",
+        96,
+        &[
+            ("sr", 39.58333333333333),
+            ("spl", 25.368921581520777),
+            ("rgs", 29.166666666666668),
+            ("rgspl", 18.761243107563654),
+            ("tl", 22.858871475889547),
+        ],
+    );
+}
+
 /// `eval --exploit spectral` of a committed checkpoint on `limit` val_unseen episodes gives
 /// the metrics measured when it was published (docs/RESULTS.md).
 fn published_reproduces(config: &str, checkpoint: &str, limit: usize, want: &[(&str, f64)]) {

@@ -1,8 +1,13 @@
-//! The ndarray backend's matrix multiply: burn's own kernels (the default), or OpenBLAS's sgemm
-//! with the `openblas` cargo feature (Debian's `libopenblas-dev`; `cargo build --release
-//! --features openblas`). The flex backend never uses BLAS.
+//! The ndarray backend's matrix multiply, chosen at build time:
+//! - `gemm-blas` (the default of the `meta-explore` package): ndarray's BLAS path served by
+//!   `gemm`, flex's kernels, in [`crate::cblas`], batch-invariant;
+//! - `openblas`: OpenBLAS's sgemm (Debian's `libopenblas-dev`; `cargo build --release
+//!   --features openblas`), which wins over `gemm-blas`;
+//! - neither: ndarray's own `matrixmultiply`.
 //!
-//! Why it is not the default: OpenBLAS picks its kernels and blocking by matrix size, so an
+//! The flex backend never uses BLAS.
+//!
+//! Why OpenBLAS is not the default: it picks its kernels and blocking by matrix size, so an
 //! instruction encoded alone and inside a batch of five differ in the last bits, which
 //! `language::tests::an_encoding_does_not_depend_on_the_instructions_prefilled_with_it` (in
 //! `me-train`) forbids: with it, a run's numbers depend on which episodes share a batch. Use it
@@ -22,15 +27,22 @@ pub fn matmul_backend() -> String {
         let n = unsafe { openblas_get_num_threads() };
         format!("OpenBLAS sgemm, {n} thread(s)")
     }
-    #[cfg(not(feature = "openblas"))]
+    #[cfg(all(feature = "gemm-blas", not(feature = "openblas")))]
     {
-        "burn's own kernels (build with --features openblas for OpenBLAS)".to_string()
+        "gemm (flex's kernels) through ndarray's BLAS path".to_string()
+    }
+    #[cfg(not(any(feature = "gemm-blas", feature = "openblas")))]
+    {
+        "ndarray's matrixmultiply".to_string()
     }
 }
 
 /// One OpenBLAS thread per worker unless `OPENBLAS_NUM_THREADS` is set; nothing without the
 /// `openblas` feature. Call it once, before any work.
 pub fn configure() {
+    // Keeps the object with our `cblas_*` symbols in the link whatever the archive order.
+    #[cfg(all(feature = "gemm-blas", not(feature = "openblas")))]
+    std::hint::black_box(crate::cblas::cblas_sgemm as *const ());
     #[cfg(feature = "openblas")]
     if std::env::var_os("OPENBLAS_NUM_THREADS").is_none() {
         // SAFETY: sets OpenBLAS's global thread count before any BLAS call runs.

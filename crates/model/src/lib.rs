@@ -13,6 +13,8 @@
 pub mod agent;
 pub mod attention;
 pub mod blas;
+#[cfg(all(feature = "gemm-blas", not(feature = "openblas")))]
+pub mod cblas;
 pub mod cross;
 pub mod device;
 pub mod dropout;
