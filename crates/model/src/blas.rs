@@ -40,9 +40,6 @@ pub fn matmul_backend() -> String {
 /// One OpenBLAS thread per worker unless `OPENBLAS_NUM_THREADS` is set; nothing without the
 /// `openblas` feature. Call it once, before any work.
 pub fn configure() {
-    // Keeps the object with our `cblas_*` symbols in the link whatever the archive order.
-    #[cfg(all(feature = "gemm-blas", not(feature = "openblas")))]
-    std::hint::black_box(crate::cblas::cblas_sgemm as *const ());
     #[cfg(feature = "openblas")]
     if std::env::var_os("OPENBLAS_NUM_THREADS").is_none() {
         // SAFETY: sets OpenBLAS's global thread count before any BLAS call runs.

@@ -57,12 +57,7 @@ struct Dst<T> {
 
 /// The destination `C` stored in `layout` with leading dimension `ld`.
 fn destination<T>(ptr: *mut T, layout: c_int, ld: c_int) -> Dst<T> {
-    let ld = ld as isize;
-    let (rs, cs) = if layout == COL_MAJOR {
-        (1, ld)
-    } else {
-        (ld, 1)
-    };
+    let View { rs, cs, .. } = operand(ptr as *const T, layout, NO_TRANS, ld);
     Dst { ptr, rs, cs }
 }
 
@@ -254,15 +249,29 @@ unsafe fn plain<T: Real>(p: Product<T>) {
     }
 }
 
-/// Element `i` of a BLAS vector of `n` elements with increment `inc` (negative: from the end).
+/// Element 0 of a BLAS vector of `n` elements with increment `inc`: a negative increment walks
+/// from the end of the memory it addresses.
 ///
 /// # Safety
 /// `x` must address the vector's elements.
-unsafe fn at<T: Copy>(x: *const T, n: c_int, inc: c_int, i: c_int) -> *const T {
+unsafe fn first<T>(x: *const T, n: c_int, inc: c_int) -> *const T {
     if inc >= 0 {
-        x.offset((i * inc) as isize)
+        x
     } else {
-        x.offset(((n - 1 - i) * -inc) as isize)
+        // wrapping: an empty vector (n = 0) is never read.
+        x.wrapping_offset(((n - 1) * -inc) as isize)
+    }
+}
+
+/// A BLAS vector as a one-column matrix.
+///
+/// # Safety
+/// As [`first`].
+unsafe fn column<T>(x: *const T, n: c_int, inc: c_int) -> View<T> {
+    View {
+        ptr: first(x, n, inc),
+        rs: inc as isize,
+        cs: 0,
     }
 }
 
@@ -339,21 +348,22 @@ macro_rules! vector_symbols {
             y: *mut $t,
             incy: c_int,
         ) {
-            let a = operand(a, layout, trans, lda);
             let (rows, cols) = if trans == NO_TRANS { (m, n) } else { (n, m) };
-            for i in 0..rows {
-                let mut sum: $t = 0.0;
-                for j in 0..cols {
-                    sum += *a.ptr.offset(i as isize * a.rs + j as isize * a.cs)
-                        * *at(x, cols, incx, j);
-                }
-                let yi = at(y, rows, incy, i) as *mut $t;
-                *yi = if beta == 0.0 {
-                    alpha * sum
-                } else {
-                    alpha * sum + beta * *yi
-                };
-            }
+            let y = column(y, rows, incy);
+            plain(Product {
+                m: rows as usize,
+                n: 1,
+                k: cols as usize,
+                alpha,
+                a: operand(a, layout, trans, lda),
+                b: column(x, cols, incx),
+                beta,
+                c: Dst {
+                    ptr: y.ptr as *mut $t,
+                    rs: y.rs,
+                    cs: 0,
+                },
+            });
         }
 
         /// CBLAS `?dot`, summed in order.
@@ -368,8 +378,9 @@ macro_rules! vector_symbols {
             y: *const $t,
             incy: c_int,
         ) -> $t {
-            (0..n)
-                .map(|i| *at(x, n, incx, i) * *at(y, n, incy, i))
+            let (x, y) = (column(x, n, incx), column(y, n, incy));
+            (0..n as isize)
+                .map(|i| *x.ptr.offset(i * x.rs) * *y.ptr.offset(i * y.rs))
                 .sum()
         }
     };
