@@ -65,6 +65,21 @@ done
     --checkpoint checkpoints/published/reverie_match_dagger/agent.safetensors \
     --split val_unseen --exploit spectral --stop-rule here --out "$OUT/stop_rule/reverie_match_dagger.here"
 
+# The long R2R agent trained on with a moving average of its weights (docs/RESULTS.md
+# "Weight averaging: R2R"); its config ends episodes at the most confident stop.
+"$BIN" eval --config checkpoints/published/r2r_match_ema/run-config.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/r2r_match_ema/agent.safetensors \
+    --split val_seen,val_unseen --exploit none,spectral --blind --out "$OUT/blind/r2r_match_ema"
+
+# REVERIE stage 3: the same agent trained on with a moving average of its weights
+# (docs/RESULTS.md "Weight averaging").
+"$BIN" eval --config checkpoints/published/reverie_match_ema/run-config.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/reverie_match_ema/agent.safetensors \
+    --split val_seen,val_unseen --exploit all --out "$OUT/reverie_match_ema"
+"$BIN" eval --config checkpoints/published/reverie_match_ema/run-config.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/reverie_match_ema/agent.safetensors \
+    --split val_unseen --exploit none,spectral --blind --out "$OUT/blind/reverie_match_ema"
+
 # The blindness check (docs/RESULTS.md "Blindness"): every view feature zeroed.
 for policy in none spectral; do
     "$BIN" eval --config configs/r2r_dagger.toml --data-dir "$DATA" \

@@ -231,6 +231,24 @@ fn the_published_r2r_match_long_checkpoint_reproduces_its_numbers() {
     );
 }
 
+/// The long agent trained on with a moving average of its weights (docs/RESULTS.md "Weight
+/// averaging: R2R"), the average selected by val_seen SPL at 3,000; its config ends episodes at
+/// the most confident stop.
+#[test]
+fn the_published_r2r_match_ema_checkpoint_reproduces_its_numbers() {
+    published_reproduces(
+        "checkpoints/published/r2r_match_ema/run-config.toml",
+        "checkpoints/published/r2r_match_ema/agent.safetensors",
+        48,
+        &[
+            ("sr", 54.166666666666664),
+            ("spl", 30.092168117514273),
+            ("ndtw", 35.63068143484727),
+            ("tl", 23.80880155582705),
+        ],
+    );
+}
+
 #[test]
 fn the_published_reverie_match_checkpoint_reproduces_its_numbers() {
     published_reproduces(
@@ -262,6 +280,25 @@ fn the_published_reverie_match_dagger_checkpoint_reproduces_its_numbers() {
             ("rgs", 29.166666666666668),
             ("rgspl", 18.761243107563654),
             ("tl", 22.858871475889547),
+        ],
+    );
+}
+
+/// The same agent trained on with a moving average of its weights (docs/RESULTS.md,
+/// "Weight averaging"): `configs/reverie_match_ema.toml`'s average at 3,500, selected by
+/// val_seen SPL.
+#[test]
+fn the_published_reverie_match_ema_checkpoint_reproduces_its_numbers() {
+    published_reproduces(
+        "checkpoints/published/reverie_match_ema/run-config.toml",
+        "checkpoints/published/reverie_match_ema/agent.safetensors",
+        96,
+        &[
+            ("sr", 39.58333333333333),
+            ("spl", 26.432887717439485),
+            ("rgs", 29.166666666666668),
+            ("rgspl", 20.518754245099505),
+            ("tl", 22.16438168210892),
         ],
     );
 }

@@ -4,50 +4,6 @@ mod common;
 use common::*;
 use std::path::Path;
 
-/// A tiny run config: 4 iterations of batch 2, checkpoints every 2, 8 val episodes.
-fn tiny_config(dir: &Path, extra: &str) -> String {
-    let tok = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/synth_tokenizer.json");
-    let text = format!(
-        r#"seed = 5
-[data]
-world = "synth"
-val_splits = ["val_seen", "val_unseen"]
-{TINY_WORLD}[model]
-size = "small"
-tokenizer = "{}"
-cross_layers = 1
-pano_layers = 1
-[train]
-iters = 4
-batch_size = 2
-max_steps = 6
-checkpoint_every = 2
-eval_batch = 4
-select_split = "val_unseen"
-{extra}
-"#,
-        tok.display()
-    );
-    let p = dir.join("tiny.toml");
-    std::fs::write(&p, text).unwrap();
-    s(&p).to_string()
-}
-
-/// metrics.jsonl without the wall-clock fields.
-fn log_without_time(run: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(run.join("metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| {
-            let mut v = json(l);
-            if let Some(o) = v.as_object_mut() {
-                o.remove("seconds");
-            }
-            v
-        })
-        .collect()
-}
-
 #[test]
 fn train_eval_export_and_reload() {
     let dir = tempfile::tempdir().unwrap();
@@ -223,9 +179,7 @@ fn resume_equals_uninterrupted() {
             "--out",
             s(&out),
         ]);
-        let bytes = std::fs::read(out).unwrap();
-        let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
-        bytes[8 + n..].to_vec()
+        tensor_bytes(&out)
     };
     assert!(export(&a) == export(&b), "resumed weights differ");
     // Without --resume an existing run is left alone.

@@ -166,7 +166,8 @@ pub fn plot(a: PlotArgs) -> Result<ExitCode> {
                     .flatten()
             });
             charts.push((
-                format!("{s}_{m}"),
+                // `val_seen:raw` (the raw weights beside an average) as a portable file name.
+                format!("{}_{m}", s.replace(':', "_")),
                 format!("{s} {} (%)", m.to_uppercase()),
                 pts,
                 false,

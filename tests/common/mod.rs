@@ -101,3 +101,55 @@ pub fn python_has(mods: &str) -> bool {
 pub fn json(text: &str) -> serde_json::Value {
     serde_json::from_str(text).unwrap_or_else(|e| panic!("not JSON ({e}): {text}"))
 }
+
+/// A tiny run config: 4 iterations of batch 2, checkpoints every 2, 8 val episodes.
+pub fn tiny_config(dir: &Path, extra: &str) -> String {
+    let tok = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/synth_tokenizer.json");
+    let text = format!(
+        r#"seed = 5
+[data]
+world = "synth"
+val_splits = ["val_seen", "val_unseen"]
+{TINY_WORLD}[model]
+size = "small"
+tokenizer = "{}"
+cross_layers = 1
+pano_layers = 1
+[train]
+iters = 4
+batch_size = 2
+max_steps = 6
+checkpoint_every = 2
+eval_batch = 4
+select_split = "val_unseen"
+{extra}
+"#,
+        tok.display()
+    );
+    let p = dir.join("tiny.toml");
+    std::fs::write(&p, text).unwrap();
+    s(&p).to_string()
+}
+
+/// metrics.jsonl without the wall-clock fields.
+pub fn log_without_time(run: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(run.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v = json(l);
+            if let Some(o) = v.as_object_mut() {
+                o.remove("seconds");
+            }
+            v
+        })
+        .collect()
+}
+
+/// The tensor data of a safetensors file (after its JSON header, whose key order burn does
+/// not fix).
+pub fn tensor_bytes(p: &Path) -> Vec<u8> {
+    let bytes = std::fs::read(p).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    bytes[8 + n..].to_vec()
+}

@@ -28,6 +28,12 @@ pub struct RunState {
     /// Wall-clock seconds of training over every leg of the run (restarts included).
     #[serde(default)]
     pub seconds: f64,
+    /// With `train.ema_decay`: the latest checkpoint of the weight average and how many
+    /// updates it has averaged.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ema: Option<String>,
+    #[serde(default)]
+    pub ema_updates: usize,
 }
 
 impl RunState {
@@ -70,11 +76,20 @@ impl RunDir {
         Ok(write_atomic(&self.path(name), bytes)?)
     }
 
-    /// Saves the latest checkpoint, then points `state.json` at it, then removes the one
-    /// before.
-    pub fn save(&self, agent: &Agent, optim: &ModuleOptimizer, state: &RunState) -> Result<()> {
+    /// Saves the latest checkpoint (and the weight average's, when `state.ema` names one),
+    /// then points `state.json` at it, then removes the one before.
+    pub fn save(
+        &self,
+        agent: &Agent,
+        optim: &ModuleOptimizer,
+        state: &RunState,
+        ema: Option<&Agent>,
+    ) -> Result<()> {
         let old = self.state()?;
         self.write(&state.checkpoint, &checkpoint_bytes(agent)?)?;
+        if let (Some(name), Some(ema)) = (&state.ema, ema) {
+            self.write(name, &checkpoint_bytes(ema)?)?;
+        }
         let opt = optim
             .into_bytes()
             .map_err(|e| TrainError::Invalid(format!("optimizer state: {e}")))?;
@@ -82,8 +97,16 @@ impl RunDir {
         let json = serde_json::to_string_pretty(state).expect("state serialises");
         self.write("state.json", json.as_bytes())?;
         if let Some(o) = old {
-            for f in [o.checkpoint, o.optimizer] {
-                if f != state.checkpoint && f != state.optimizer {
+            let keep = [
+                Some(&state.checkpoint),
+                Some(&state.optimizer),
+                state.ema.as_ref(),
+            ];
+            for f in [Some(o.checkpoint), Some(o.optimizer), o.ema]
+                .into_iter()
+                .flatten()
+            {
+                if !keep.contains(&Some(&f)) {
                     let _ = std::fs::remove_file(self.path(&f));
                 }
             }
@@ -118,18 +141,23 @@ impl RunDir {
 
     /// Writes `export/`, the part of the run worth committing: the weights as safetensors
     /// (without a frozen pretrained encoder when `language` is false), `progress.json` (the
-    /// state), `metrics.jsonl` and `run-config.toml`. A run on another machine continues from
-    /// it (`train --resume-from`), without the optimiser state.
+    /// state), `metrics.jsonl`, `run-config.toml` and, with `train.ema_decay`, the weight
+    /// average as `ema.safetensors`. A run on another machine continues from it
+    /// (`train --resume-from`), without the optimiser state.
     pub fn save_export(
         &self,
         agent: &Agent,
         config: &AgentConfig,
         state: &RunState,
         language: bool,
+        ema: Option<&Agent>,
     ) -> Result<()> {
         let dir = self.path("export");
         std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
         save_safetensors_with(agent, config, &dir.join("agent.safetensors"), language)?;
+        if let Some(ema) = ema {
+            save_safetensors_with(ema, config, &dir.join("ema.safetensors"), language)?;
+        }
         for (from, to) in [
             ("metrics.jsonl", "metrics.jsonl"),
             ("config.toml", "run-config.toml"),
@@ -141,6 +169,7 @@ impl RunDir {
         let mut progress = state.clone();
         progress.checkpoint.clear();
         progress.optimizer.clear();
+        progress.ema = None;
         let json = serde_json::to_string_pretty(&progress).expect("state serialises");
         Ok(write_atomic(&dir.join("progress.json"), json.as_bytes())?)
     }

@@ -14,13 +14,15 @@
 
 use crate::checkpoint::{append, truncate_log, RunDir, RunState};
 use crate::config::{ModelSize, RunConfig};
+use crate::ema::Ema;
 use crate::error::{Result, TrainError};
-use crate::evaluate::{eval_subset, Evaluator};
+use crate::evaluate::eval_subset;
 use crate::language::WordCache;
 pub use crate::loading::{architecture_mismatch, initial_agent, load_agent, load_any};
 use crate::log::{IterationLog, ValidationLog};
 use crate::optim::{clip_global_norm, learning_rate};
 use crate::setup::{EpisodeInfo, Setup};
+use crate::validation::{keep_best, validate};
 use crate::workers::batch_gradients;
 use burn::module::Module;
 use burn::optim::{AdamWConfig, ModuleOptimizer};
@@ -77,51 +79,6 @@ impl Batches {
             })
             .collect()
     }
-}
-
-/// Evaluates the val splits (subset of `train.eval_episodes`) with the configured policy.
-fn validate(
-    setup: &Setup,
-    agent: &Agent,
-    language: &WordCache,
-    splits: &[(String, Vec<Episode>, Vec<EpisodeInfo>)],
-    it: usize,
-    hooks: &dyn TrainHooks,
-) -> Result<Vec<ValidationLog>> {
-    let c = &setup.config;
-    let device = c.model.device.device(false);
-    let valid = agent.valid();
-    // An encoder that learns (no cache across iterations) is fixed for one validation.
-    let fresh;
-    let language = if language.caches() {
-        language
-    } else {
-        fresh = WordCache::frozen();
-        &fresh
-    };
-    let evaluator = Evaluator {
-        setup,
-        agent: &valid,
-        language,
-        device: &device,
-    };
-    let mut out = Vec::new();
-    for (split, eps, infos) in splits {
-        let done = std::sync::atomic::AtomicUsize::new(0);
-        let tick = |n: usize| {
-            let d = done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
-            hooks.eval_progress(split, d, eps.len());
-        };
-        let r = evaluator.evaluate(eps, infos, c.train.exploit, &tick)?;
-        if let Some((metrics, _)) = r.scored {
-            out.push(ValidationLog {
-                iter: it,
-                split: split.clone(),
-                metrics,
-            });
-        }
-    }
-    Ok(out)
 }
 
 /// Where a finished (or stopped) training run stands.
@@ -295,27 +252,6 @@ impl Stop {
     }
 }
 
-/// Saves `best.bpk` when the selection split's SPL in `evals` beats the run's best.
-fn keep_best(
-    run: &RunDir,
-    agent: &Agent,
-    state: &mut RunState,
-    evals: &[ValidationLog],
-    select: &str,
-    done: usize,
-) -> Result<()> {
-    let spl = evals
-        .iter()
-        .find(|v| v.split == select)
-        .map(|v| v.metrics.spl);
-    if let Some(spl) = spl.filter(|&s| state.best_spl.is_none_or(|b| s > b)) {
-        state.best_spl = Some(spl);
-        state.best_iter = Some(done);
-        run.save_best(agent)?;
-    }
-    Ok(())
-}
-
 /// Trains per the setup's config into its run folder, from `start`, until the schedule ends
 /// or `stop` says so. Every checkpoint also refreshes the run's `export/` folder.
 pub fn train(
@@ -335,6 +271,9 @@ pub fn train(
     let mut agent = initial_agent(setup, &device)?;
     let run = RunDir::new(&t.out)?;
     let (mut optim, mut state) = open_run(&run, setup, &mut agent, start)?;
+    let mut ema = (t.ema_decay > 0.0)
+        .then(|| Ema::open(&run, start, &agent, &state, t.ema_decay))
+        .transpose()?;
     let seconds_before = state.seconds;
     let budget_clock = Instant::now();
     let log_path = run.path("metrics.jsonl");
@@ -369,22 +308,37 @@ pub fn train(
             it,
             &device,
         )?;
+        if let Some(e) = ema.as_mut() {
+            e.update(&agent);
+        }
         hooks.iteration(&log);
         append(&log_path, &[log])?;
         let done = it + 1;
         let (stops, by_clock) = stop.now(done, budget_clock);
         let at_checkpoint = done % t.checkpoint_every == 0 || done == total;
+        // What validation judges and `best.bpk` keeps: the average when there is one.
+        let judged = ema.as_ref().map_or(&agent, |e| &e.agent);
         if at_checkpoint || by_clock {
             hooks.phase("evaluating");
-            last_eval = validate(setup, &agent, language, &data.splits, done, hooks)?;
-            keep_best(&run, &agent, &mut state, &last_eval, &t.select_split, done)?;
+            last_eval = validate(setup, judged, language, &data.splits, done, hooks)?;
+            keep_best(&run, judged, &mut state, &last_eval, &t.select_split, done)?;
             append(&log_path, &last_eval)?;
+            if ema.is_some() && t.ema_validate_raw {
+                let mut raw = validate(setup, &agent, language, &data.splits, done, hooks)?;
+                raw.iter_mut().for_each(|v| v.split.push_str(":raw"));
+                append(&log_path, &raw)?;
+            }
         }
         if at_checkpoint || stops {
             state.checkpoint_at(done);
+            if let Some(e) = &ema {
+                e.record(&mut state, done);
+            }
             state.seconds = seconds_before + started.elapsed().as_secs_f64();
-            run.save(&agent, &optim, &state)?;
-            run.save_export(&agent, &setup.agent, &state, !exports_without_language(c))?;
+            let avg = ema.as_ref().map(|e| &e.agent);
+            run.save(&agent, &optim, &state, avg)?;
+            let language = !exports_without_language(c);
+            run.save_export(&agent, &setup.agent, &state, language, avg)?;
         }
         if stops {
             break;

@@ -143,6 +143,12 @@ impl RunConfig {
                 t.feature_dropout
             ));
         }
+        if !(0.0..1.0).contains(&t.ema_decay) {
+            return Err(format!(
+                "train.ema_decay = {} must lie in [0, 1) (0 = no averaging)",
+                t.ema_decay
+            ));
+        }
         if !(t.lr > 0.0 && t.lr.is_finite()) {
             return Err(format!("train.lr = {} must be a positive number", t.lr));
         }

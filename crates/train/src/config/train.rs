@@ -69,6 +69,13 @@ pub struct TrainConfig {
     /// Environmental dropout of the view-feature channels in training rollouts (per episode,
     /// the same channels in every view; 0 = off). See `RolloutOptions::feature_dropout`.
     pub feature_dropout: f64,
+    /// Polyak averaging (`crate::ema`): the decay of an exponential moving average of the
+    /// weights, which validation, `best.bpk` and the export's `ema.safetensors` use (0 = off;
+    /// 0.999 averages about the last 1,000 updates).
+    pub ema_decay: f64,
+    /// With `ema_decay`, also validate the raw weights, logged as `<split>:raw`: what the
+    /// average buys, measured in the same run.
+    pub ema_validate_raw: bool,
     /// Weights to start from (`.bpk` of a run or exported `.safetensors`), e.g. the DAgger
     /// checkpoint that A2C finetunes.
     pub init: Option<PathBuf>,
@@ -120,6 +127,8 @@ impl Default for TrainConfig {
             stop_rule: StopRule::Here,
             detour: 0.2,
             feature_dropout: 0.0,
+            ema_decay: 0.0,
+            ema_validate_raw: true,
             init: None,
             checkpoint_every: 200,
             eval_episodes: 0,
