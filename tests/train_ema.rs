@@ -77,6 +77,20 @@ fn the_weight_average_is_validated_saved_and_resumed() {
     ]);
     let state = json(&std::fs::read_to_string(d.join("state.json")).unwrap());
     assert_eq!(state["ema_updates"], 4);
+
+    // Resumed without averaging, the run no longer points at an average, nor keeps one.
+    let plain_dir = dir.path().join("plain");
+    std::fs::create_dir_all(&plain_dir).unwrap();
+    let plain = tiny_config(&plain_dir, "");
+    ok(&["train", "--config", &plain, "--out", s(&c), "--resume"]);
+    let state = json(&std::fs::read_to_string(c.join("state.json")).unwrap());
+    assert!(state.get("ema").is_none(), "{state}");
+    let left: Vec<_> = std::fs::read_dir(&c)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".ema.bpk"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
 }
 
 /// A decay outside [0, 1) is refused before anything is written.

@@ -331,8 +331,10 @@ pub fn train(
         }
         if at_checkpoint || stops {
             state.checkpoint_at(done);
-            if let Some(e) = &ema {
-                e.record(&mut state, done);
+            match &ema {
+                Some(e) => e.record(&mut state, done),
+                // A run resumed without averaging no longer points at an average.
+                None => state.ema = None,
             }
             state.seconds = seconds_before + started.elapsed().as_secs_f64();
             let avg = ema.as_ref().map(|e| &e.agent);
