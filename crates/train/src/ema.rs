@@ -19,7 +19,6 @@ use std::collections::HashMap;
 
 /// The running average: a detached copy of the agent (no autodiff) and how many updates it
 /// has averaged.
-#[derive(Clone)]
 pub struct Ema {
     pub agent: Agent,
     pub decay: f64,
@@ -87,19 +86,19 @@ impl Ema {
         decay: f64,
     ) -> Result<Ema> {
         let mut ema = Ema::new(agent, decay);
-        let saved = match (start, &state.ema) {
-            (Start::Resume, Some(name)) => Some((run.path(name), true)),
-            (Start::FromExport(dir), _) => {
-                Some((dir.join("ema.safetensors"), false)).filter(|(p, _)| p.exists())
+        let saved = |dir: &std::path::Path| dir.join("ema.safetensors");
+        let loaded = match (start, &state.ema) {
+            (Start::Resume, Some(name)) => {
+                load_checkpoint(&mut ema.agent, &run.path(name))?;
+                true
             }
-            _ => None,
+            (Start::FromExport(dir), _) if saved(dir).exists() => {
+                load_weights(&mut ema.agent, &saved(dir))?;
+                true
+            }
+            _ => false,
         };
-        if let Some((path, checkpoint)) = saved {
-            if checkpoint {
-                load_checkpoint(&mut ema.agent, &path)?;
-            } else {
-                load_weights(&mut ema.agent, &path)?;
-            }
+        if loaded {
             ema.updates = state.ema_updates;
         }
         Ok(ema)
