@@ -71,6 +71,24 @@ done
     --checkpoint checkpoints/published/r2r_match_ema/agent.safetensors \
     --split val_seen,val_unseen --exploit none,spectral --blind --out "$OUT/blind/r2r_match_ema"
 
+# The stop threshold (docs/RESULTS.md "The stop threshold"): the sweep on val_seen from one
+# `here` and one `best_stop` evaluation, then the chosen threshold on both splits.
+for rule in here best_stop; do
+    "$BIN" eval --config checkpoints/published/r2r_match_ema/run-config.toml --data-dir "$DATA" \
+        --checkpoint checkpoints/published/r2r_match_ema/agent.safetensors \
+        --split val_seen --exploit none,spectral --stop-rule "$rule" \
+        --out "$OUT/stop_threshold/r2r_match_ema.$rule"
+done
+for policy in none spectral; do
+    python3 scripts/diagnose/stop_threshold.py "$DATA" "$OUT/stop_threshold/r2r_match_ema.here" \
+        "$OUT/stop_threshold/r2r_match_ema.best_stop" val_seen "$policy" \
+        > "$OUT/stop_threshold/r2r_match_ema.val_seen.$policy.md"
+done
+"$BIN" eval --config checkpoints/published/r2r_match_ema/run-config.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/r2r_match_ema/agent.safetensors \
+    --split val_seen,val_unseen --exploit none,spectral --blind --stop-threshold 0.2 \
+    --out "$OUT/stop_threshold/r2r_match_ema.0.2"
+
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").
 "$BIN" eval --config checkpoints/published/reverie_match_ema/run-config.toml --data-dir "$DATA" \

@@ -421,3 +421,99 @@ fn assert_metrics(checkpoint: &str, got: &serde_json::Value, want: &[(&str, f64)
         );
     }
 }
+
+/// `--stop-threshold` on the EMA agent: an episode ends at its first decision whose stop
+/// probability reaches the threshold, so its decisions are a prefix of the same episode's
+/// without the threshold and none before its last reaches it; the 48 episodes give the
+/// numbers docs/RESULTS.md reports ("The stop threshold").
+#[test]
+fn the_stop_threshold_ends_episodes_at_their_first_confident_stop_on_real_data() {
+    let Some(data) = data_with_minilm() else {
+        return;
+    };
+    let (config, checkpoint) = (
+        "checkpoints/published/r2r_match_ema/run-config.toml",
+        "checkpoints/published/r2r_match_ema/agent.safetensors",
+    );
+    let (plain, cut) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let rule = ["--stop-rule", "best_stop"];
+    published_eval(&data, config, checkpoint, 48, &rule, plain.path());
+    let extra = ["--stop-rule", "best_stop", "--stop-threshold", "0.2"];
+    let m = published_eval(&data, config, checkpoint, 48, &extra, cut.path());
+    assert_eq!(m[0]["stop_threshold"], 0.2);
+    assert_metrics(checkpoint, &m[0]["metrics"], STOP_THRESHOLD_METRICS);
+    let steps = |dir: &std::path::Path| -> Vec<Vec<(String, f64)>> {
+        let text = std::fs::read_to_string(dir.join("val_unseen.spectral.episodes.jsonl")).unwrap();
+        text.lines()
+            .map(|line| {
+                let r: serde_json::Value = serde_json::from_str(line).unwrap();
+                r["steps"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|st| {
+                        let v = st["viewpoint"].as_str().unwrap().to_string();
+                        (v, st["p_stop"].as_f64().unwrap())
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    let (before, after) = (steps(plain.path()), steps(cut.path()));
+    assert_eq!(before.len(), after.len());
+    let mut shortened = 0;
+    for (b, a) in before.iter().zip(&after) {
+        assert!(
+            a.len() <= b.len() && a[..] == b[..a.len()],
+            "not a prefix: {a:?} of {b:?}"
+        );
+        let (last, rest) = a.split_last().unwrap();
+        assert!(
+            rest.iter().all(|s| s.1 < 0.2),
+            "passed a confident stop: {a:?}"
+        );
+        if a.len() < b.len() {
+            assert!(last.1 >= 0.2, "cut short at an unconfident stop: {a:?}");
+            shortened += 1;
+        }
+    }
+    assert!(shortened > 0, "the threshold changed no episode");
+
+    // The sweep script computes the same metrics from a `here` and a `best_stop` evaluation.
+    if !python_has("networkx") {
+        eprintln!("skipped the stop_threshold.py check: python3 with networkx is not available");
+        return;
+    }
+    let here = tempfile::tempdir().unwrap();
+    published_eval(
+        &data,
+        config,
+        checkpoint,
+        48,
+        &["--stop-rule", "here"],
+        here.path(),
+    );
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let o = std::process::Command::new("python3")
+        .arg(root.join("scripts/diagnose/stop_threshold.py"))
+        .args([s(&data), s(here.path()), s(plain.path())])
+        .args(["val_unseen", "spectral", "0.2", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = json(&String::from_utf8_lossy(&o.stdout));
+    for &(k, want) in STOP_THRESHOLD_METRICS {
+        let got = rows[0][k].as_f64().unwrap();
+        assert!(
+            (got - want).abs() < 1e-6,
+            "stop_threshold.py {k}: {got} vs eval's {want}"
+        );
+    }
+}
+
+/// Measured with the command of the test above (docs/RESULTS.md, "The stop threshold").
+const STOP_THRESHOLD_METRICS: &[(&str, f64)] = &[
+    ("sr", 56.25),
+    ("spl", 40.443869898320564),
+    ("tl", 17.48009674157182),
+];

@@ -97,7 +97,7 @@ fn train_eval_export_and_reload() {
         "{step}"
     );
     // The stop rule: reported with the metrics, and an unknown rule is refused by name.
-    let eval_with = |rule: &str| {
+    let eval_with = |flag: &str, value: &str, out: &str| {
         common::run(&[
             "eval",
             "--config",
@@ -108,23 +108,88 @@ fn train_eval_export_and_reload() {
             "val_unseen",
             "--exploit",
             "none",
-            "--stop-rule",
-            rule,
+            flag,
+            value,
             "--out",
-            s(&dir.path().join("eval3")),
+            s(&dir.path().join(out)),
             "--json",
         ])
     };
-    let best = eval_with("best_progress");
+    let best = eval_with("--stop-rule", "best_progress", "eval3");
     assert!(best.status.success(), "{}", stderr(&best));
     let m3 = json(&String::from_utf8_lossy(&best.stdout));
     assert_eq!(m3[0]["stop_rule"], "best_progress");
-    let bad = eval_with("nowhere");
+    let bad = eval_with("--stop-rule", "nowhere", "eval3");
     assert!(!bad.status.success());
     assert!(
         stderr(&bad).contains("--stop-rule nowhere"),
         "{}",
         stderr(&bad)
+    );
+    // The stop threshold: reported with the metrics; outside (0, 1] it is refused by name,
+    // in the config as on the command line.
+    let eval_threshold = |t: &str| eval_with("--stop-threshold", t, "eval4");
+    let low = eval_threshold("0.01");
+    assert!(low.status.success(), "{}", stderr(&low));
+    let m4 = json(&String::from_utf8_lossy(&low.stdout));
+    assert_eq!(m4[0]["stop_threshold"], 0.01);
+    // Every episode ends at its first decision whose stop probability reaches 0.01, and the
+    // share the threshold ended is reported.
+    let text =
+        std::fs::read_to_string(dir.path().join("eval4/val_unseen.none.episodes.jsonl")).unwrap();
+    let at_threshold = text
+        .lines()
+        .filter(|l| {
+            let ep = json(l);
+            let last = ep["steps"].as_array().unwrap().last().unwrap().clone();
+            ep["stopped"] == true
+                && last["target"].is_null()
+                && last["p_stop"].as_f64() >= Some(0.01)
+        })
+        .count();
+    let share = 100.0 * at_threshold as f64 / text.lines().count() as f64;
+    assert_eq!(m4[0]["stopped_at_threshold"].as_f64(), Some(share));
+    for line in text.lines() {
+        let ep = json(line);
+        let steps = ep["steps"].as_array().unwrap();
+        let (last, rest) = steps.split_last().unwrap();
+        assert!(
+            rest.iter().all(|st| st["p_stop"].as_f64().unwrap() < 0.01),
+            "{ep}"
+        );
+        assert!(
+            last["p_stop"].as_f64().unwrap() >= 0.01 || ep["stopped"] == false,
+            "{ep}"
+        );
+    }
+    let zero = eval_threshold("0");
+    assert!(!zero.status.success());
+    assert!(
+        stderr(&zero).contains("--stop-threshold 0"),
+        "{}",
+        stderr(&zero)
+    );
+    let bad_cfg = dir.path().join("bad-threshold.toml");
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    std::fs::write(
+        &bad_cfg,
+        text.replace("[train]", "[train]\nstop_threshold = 1.5"),
+    )
+    .unwrap();
+    let o = common::run(&[
+        "eval",
+        "--config",
+        s(&bad_cfg),
+        "--checkpoint",
+        s(&st),
+        "--split",
+        "val_unseen",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("train.stop_threshold = 1.5"),
+        "{}",
+        stderr(&o)
     );
     // The pictures: the episode's map (eval folder of the run) and the training curves.
     let id = ep["instr_id"].as_str().unwrap();

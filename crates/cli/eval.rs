@@ -7,6 +7,7 @@ use anyhow::{anyhow, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use me_env::features::FeatureSource;
 use me_env::io::write_atomic;
+use me_report::record::EpisodeRecord;
 use me_train::evaluate::Evaluator;
 use me_train::exploit::ExploitPolicy;
 use me_train::language::WordCache;
@@ -53,6 +54,12 @@ pub struct EvalArgs {
     /// with the highest progress estimate). The walk back counts in TL, SPL and nDTW.
     #[arg(long, value_name = "RULE")]
     pub stop_rule: Option<String>,
+    /// Also stop wherever the stop probability reaches this (overrides `train.stop_threshold`;
+    /// in (0, 1]): the stop token competes with every frontier node and often loses at a goal
+    /// the agent recognised. Choose it on val_seen: `scripts/diagnose/stop_threshold.py`
+    /// sweeps it from one `--stop-rule here` and one `--stop-rule best_stop` evaluation.
+    #[arg(long, value_name = "P")]
+    pub stop_threshold: Option<f64>,
 }
 
 const TABLE3: [ExploitPolicy; 7] = [
@@ -77,6 +84,12 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     if let Some(r) = &a.stop_rule {
         c.train.stop_rule = serde_json::from_value(json!(r.trim()))
             .map_err(|_| anyhow!("--stop-rule {r}: use here, best_stop or best_progress"))?;
+    }
+    if let Some(t) = a.stop_threshold {
+        if !(t > 0.0 && t <= 1.0) {
+            return Err(anyhow!("--stop-threshold {t}: use a probability in (0, 1]"));
+        }
+        c.train.stop_threshold = Some(t);
     }
     let policies = parse_policies(a.exploit.as_deref(), &c)?;
     if policies.contains(&ExploitPolicy::Learned) && c.sos.learned_model.is_none() {
@@ -143,6 +156,11 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
                 .unwrap_or_default()
         ));
     }
+    if let Some(t) = setup.config.train.stop_threshold {
+        md.push_str(&format!(
+            "\nStop threshold: {t} (the agent also stops where its stop probability reaches it).\n"
+        ));
+    }
     if a.blind {
         let drops = blindness(&all);
         md.push_str("\nBlindness check (real features minus zeroed ones):\n");
@@ -206,6 +224,14 @@ struct EvalRun<'a> {
     checkpoint: &'a Path,
 }
 
+/// With a stop threshold, the % of episodes the agent stopped at a decision whose stop
+/// probability reached it (`EpisodeRecord::stopped_with`).
+fn threshold_share(records: &[EpisodeRecord], threshold: Option<f64>) -> Option<f64> {
+    let t = threshold? as f32;
+    let n = records.iter().filter(|r| r.stopped_with(t)).count();
+    Some(100.0 * n as f64 / records.len().max(1) as f64)
+}
+
 impl EvalRun<'_> {
     /// The row name: the policy, `+ blind` with zeroed features.
     fn name(&self) -> String {
@@ -255,6 +281,8 @@ impl EvalRun<'_> {
             "split": self.split, "exploit": name, "episodes": eps.len(),
             "features": if self.blind { "zeros" } else { "real" },
             "stop_rule": evaluator.setup.config.train.stop_rule,
+            "stop_threshold": evaluator.setup.config.train.stop_threshold,
+            "stopped_at_threshold": threshold_share(&r.records, evaluator.setup.config.train.stop_threshold),
             "seconds": secs, "metrics": metrics, "chance_grounding": r.chance_grounding,
             "checkpoint": self.checkpoint.display().to_string(),
         });

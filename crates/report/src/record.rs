@@ -67,6 +67,17 @@ pub struct EpisodeRecord {
 }
 
 impl EpisodeRecord {
+    /// The agent stopped (not the budget), at a decision whose stop probability was at least
+    /// `p`: with `train.stop_threshold = p`, the episodes the threshold (or a stop that would
+    /// also have won the argmax) ended.
+    pub fn stopped_with(&self, p: f32) -> bool {
+        self.stopped
+            && self
+                .steps
+                .last()
+                .is_some_and(|s| s.target.is_none() && s.p_stop >= p)
+    }
+
     /// The local goals chosen, with their scores.
     pub fn local_goals(&self) -> impl Iterator<Item = (&str, f64)> {
         self.steps
@@ -75,5 +86,40 @@ impl EpisodeRecord {
                 (Some(t), Some(score)) if s.mode == Mode::Exploit => Some((t.as_str(), score)),
                 _ => None,
             })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn episode(stopped: bool, last: StepRecord) -> EpisodeRecord {
+        EpisodeRecord {
+            instr_id: "1_0".into(),
+            scan: "s".into(),
+            steps: vec![StepRecord::explore(0, "a", 1.0, 0.0, 0.9), last],
+            counted_moves: 1,
+            map: vec![],
+            stopped,
+            object: None,
+            ended_at: None,
+        }
+    }
+
+    #[test]
+    fn stopped_with_reads_the_last_decision_of_an_own_stop() {
+        let stop = StepRecord::explore(1, "b", 1.0, 0.0, 0.3);
+        assert!(episode(true, stop.clone()).stopped_with(0.3));
+        assert!(!episode(true, stop.clone()).stopped_with(0.31));
+        assert!(
+            !episode(false, stop).stopped_with(0.1),
+            "the budget ended it"
+        );
+        let mut moved = StepRecord::explore(1, "b", 1.0, 0.0, 0.3);
+        moved.target = Some("c".into());
+        assert!(
+            !episode(true, moved).stopped_with(0.1),
+            "its last decision moved on"
+        );
     }
 }

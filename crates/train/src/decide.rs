@@ -179,6 +179,16 @@ impl Looper<'_> {
         if x.walk.forced {
             return Choice::Forced;
         }
+        // The threshold stop comes before the mode gate: a recognised goal ends the episode
+        // whichever mode the agent is in.
+        if matches!(self.x.opts.drive, Drive::Argmax)
+            && stop_reached(x.probs, self.x.opts.stop_threshold)
+        {
+            return Choice::Explore {
+                token: 0,
+                node: x.tokens.nodes[0],
+            };
+        }
         let exploit = self.x.opts.exploit;
         let gated = !matches!(self.x.opts.drive, Drive::Teacher { .. })
             && exploit != ExploitPolicy::None
@@ -283,6 +293,12 @@ pub fn teacher_choice(
     }
 }
 
+/// Whether the stop token's probability (`p[0]`) reaches `threshold` (`train.stop_threshold`;
+/// never without one, or without probabilities).
+pub fn stop_reached(p: &[f32], threshold: Option<f32>) -> bool {
+    threshold.is_some_and(|t| p.first().is_some_and(|&s| s >= t))
+}
+
 /// Index of the largest probability (the first on ties).
 pub fn argmax(p: &[f32]) -> usize {
     let mut best = 0;
@@ -344,6 +360,21 @@ mod tests {
         );
         let on_path_only = [0, 1, 2, 5];
         assert_eq!(teacher_choice(&t, 3, &on_path_only, 1.0, &mut rng), 3);
+    }
+
+    #[test]
+    fn the_stop_threshold_stops_below_the_argmax_and_only_when_set() {
+        // Stop holds 0.3 and loses the argmax to token 1.
+        let p = [0.3, 0.5, 0.2];
+        assert_eq!(argmax(&p), 1);
+        assert!(stop_reached(&p, Some(0.25)));
+        assert!(stop_reached(&p, Some(0.3)), "the threshold itself stops");
+        assert!(!stop_reached(&p, Some(0.31)));
+        assert!(!stop_reached(&p, None), "no threshold: the argmax alone");
+        assert!(
+            !stop_reached(&[], Some(0.1)),
+            "the teacher's rows carry no probabilities"
+        );
     }
 
     #[test]

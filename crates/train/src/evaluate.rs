@@ -108,6 +108,7 @@ impl Evaluator<'_> {
                 feature_dropout: 0.0,
                 scorer: s.scorer(),
                 stop_rule: s.config.train.stop_rule,
+                stop_threshold: s.config.train.stop_threshold.map(|t| t as f32),
             },
             device: self.device,
         };

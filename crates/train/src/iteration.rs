@@ -141,6 +141,7 @@ impl ShardRun<'_> {
                 feature_dropout: t.feature_dropout,
                 scorer: s.scorer(),
                 stop_rule: StopRule::Here,
+                stop_threshold: None,
             },
             device: &self.inner,
         };

@@ -64,6 +64,9 @@ pub struct RolloutOptions<'a> {
     /// rollouts stop where they stand: the walk to another node makes no decision to learn
     /// from, and A2C rewards the agent's own stop).
     pub stop_rule: StopRule,
+    /// Greedy rollouts ([`Drive::Argmax`]) also stop where the stop token's probability
+    /// reaches this (evaluation's `train.stop_threshold`; `None` = the argmax alone).
+    pub stop_threshold: Option<f32>,
 }
 
 /// Per episode, a mask over the `f` feature channels (see [`RolloutOptions::feature_dropout`]);

@@ -189,6 +189,7 @@ fn batched_equals_step_by_step(setup: Setup) {
             feature_dropout: 0.0,
             scorer: setup.scorer(),
             stop_rule: StopRule::Here,
+            stop_threshold: None,
         },
         device: &inner,
     };

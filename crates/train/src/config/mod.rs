@@ -149,6 +149,13 @@ impl RunConfig {
                 t.ema_decay
             ));
         }
+        if let Some(th) = t.stop_threshold {
+            if !(th > 0.0 && th <= 1.0) {
+                return Err(format!(
+                    "train.stop_threshold = {th} must lie in (0, 1] (leave it out for the argmax stop)"
+                ));
+            }
+        }
         if !(t.lr > 0.0 && t.lr.is_finite()) {
             return Err(format!("train.lr = {} must be a positive number", t.lr));
         }

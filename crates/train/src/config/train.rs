@@ -63,6 +63,12 @@ pub struct TrainConfig {
     /// or `best_progress` (of highest progress estimate). Training rollouts always stop
     /// where they stand.
     pub stop_rule: StopRule,
+    /// Evaluation: the greedy agent also stops wherever its stop probability reaches this
+    /// threshold, not only where the stop token wins the argmax (unset = argmax only). The
+    /// stop token competes with every frontier node, so at a recognised goal it often holds
+    /// 0.2-0.4 and loses; pick the threshold on val_seen (`scripts/diagnose/stop_threshold.py`
+    /// sweeps it from two evaluations). Training rollouts never use it.
+    pub stop_threshold: Option<f64>,
     /// Teacher rollouts leave the ground-truth path at a step with this probability
     /// (mode-selector demonstrations).
     pub detour: f64,
@@ -125,6 +131,7 @@ impl Default for TrainConfig {
             a2c_reward: RewardKind::Fidelity,
             exploit: ExploitPolicy::Spectral,
             stop_rule: StopRule::Here,
+            stop_threshold: None,
             detour: 0.2,
             feature_dropout: 0.0,
             ema_decay: 0.0,
