@@ -149,6 +149,7 @@ fn train_eval_export_and_reload() {
         .count();
     let share = 100.0 * at_threshold as f64 / text.lines().count() as f64;
     assert_eq!(m4[0]["stopped_at_threshold"].as_f64(), Some(share));
+    assert!(share > 0.0, "no stop probability reached 0.01");
     for line in text.lines() {
         let ep = json(line);
         let steps = ep["steps"].as_array().unwrap();
@@ -169,22 +170,29 @@ fn train_eval_export_and_reload() {
         "{}",
         stderr(&zero)
     );
-    let bad_cfg = dir.path().join("bad-threshold.toml");
-    let text = std::fs::read_to_string(&cfg).unwrap();
-    std::fs::write(
-        &bad_cfg,
-        text.replace("[train]", "[train]\nstop_threshold = 1.5"),
-    )
-    .unwrap();
-    let o = common::run(&[
-        "eval",
-        "--config",
-        s(&bad_cfg),
-        "--checkpoint",
-        s(&st),
-        "--split",
-        "val_unseen",
-    ]);
+    // In the config: `--stop-threshold none` switches it off; outside (0, 1] it is refused.
+    let with_threshold = |t: &str, extra: &[&str]| {
+        let path = dir.path().join(format!("threshold-{t}.toml"));
+        let text = std::fs::read_to_string(&cfg).unwrap();
+        let text = text.replace("[train]", &format!("[train]\nstop_threshold = {t}"));
+        std::fs::write(&path, text).unwrap();
+        let out = dir.path().join("eval5");
+        let mut args = vec!["eval", "--config", s(&path), "--checkpoint", s(&st)];
+        args.extend(["--split", "val_unseen", "--json", "--out", s(&out)]);
+        args.extend(extra);
+        common::run(&args)
+    };
+    let configured = with_threshold("0.01", &[]);
+    assert!(configured.status.success(), "{}", stderr(&configured));
+    assert_eq!(
+        json(&String::from_utf8_lossy(&configured.stdout))[0]["stop_threshold"],
+        0.01
+    );
+    let off = with_threshold("0.01", &["--stop-threshold", "none"]);
+    assert!(off.status.success(), "{}", stderr(&off));
+    let m5 = json(&String::from_utf8_lossy(&off.stdout));
+    assert!(m5[0]["stop_threshold"].is_null() && m5[0]["stopped_at_threshold"].is_null());
+    let o = with_threshold("1.5", &[]);
     assert!(!o.status.success());
     assert!(
         stderr(&o).contains("train.stop_threshold = 1.5"),

@@ -1,13 +1,15 @@
 //! `eval`: a checkpoint on the val splits with one or all exploitation policies (the paper's
 //! Table 3 layout), and the blindness check (`--blind`: the same with zeroed view features).
 
+use crate::blindness;
 use crate::run::{load_config, open_setup, ConfigArgs};
 use crate::table;
 use anyhow::{anyhow, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use me_env::features::FeatureSource;
 use me_env::io::write_atomic;
-use me_report::record::EpisodeRecord;
+use me_report::record::stopped_at_threshold;
+use me_train::config::valid_stop_threshold;
 use me_train::evaluate::Evaluator;
 use me_train::exploit::ExploitPolicy;
 use me_train::language::WordCache;
@@ -55,11 +57,12 @@ pub struct EvalArgs {
     #[arg(long, value_name = "RULE")]
     pub stop_rule: Option<String>,
     /// Also stop wherever the stop probability reaches this (overrides `train.stop_threshold`;
-    /// in (0, 1]): the stop token competes with every frontier node and often loses at a goal
-    /// the agent recognised. Choose it on val_seen: `scripts/diagnose/stop_threshold.py`
-    /// sweeps it from one `--stop-rule here` and one `--stop-rule best_stop` evaluation.
+    /// a probability in (0, 1], or `none` for the argmax stop alone): the stop token competes
+    /// with every frontier node and often loses at a goal the agent recognised. Choose it on
+    /// val_seen: `scripts/diagnose/stop_threshold.py` sweeps it from one `--stop-rule here`
+    /// and one `--stop-rule best_stop` evaluation.
     #[arg(long, value_name = "P")]
-    pub stop_threshold: Option<f64>,
+    pub stop_threshold: Option<String>,
 }
 
 const TABLE3: [ExploitPolicy; 7] = [
@@ -85,11 +88,18 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
         c.train.stop_rule = serde_json::from_value(json!(r.trim()))
             .map_err(|_| anyhow!("--stop-rule {r}: use here, best_stop or best_progress"))?;
     }
-    if let Some(t) = a.stop_threshold {
-        if !(t > 0.0 && t <= 1.0) {
-            return Err(anyhow!("--stop-threshold {t}: use a probability in (0, 1]"));
-        }
-        c.train.stop_threshold = Some(t);
+    if let Some(t) = a.stop_threshold.as_deref().map(str::trim) {
+        c.train.stop_threshold = match t {
+            "none" => None,
+            _ => Some(
+                t.parse()
+                    .ok()
+                    .filter(|&p| valid_stop_threshold(p))
+                    .ok_or_else(|| {
+                        anyhow!("--stop-threshold {t}: use a probability in (0, 1], or none")
+                    })?,
+            ),
+        };
     }
     let policies = parse_policies(a.exploit.as_deref(), &c)?;
     if policies.contains(&ExploitPolicy::Learned) && c.sos.learned_model.is_none() {
@@ -162,9 +172,9 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
         ));
     }
     if a.blind {
-        let drops = blindness(&all);
+        let drops = blindness::drops(&all);
         md.push_str("\nBlindness check (real features minus zeroed ones):\n");
-        md.push_str(&blindness_table(&drops));
+        md.push_str(&blindness::table(&drops));
         write_atomic(
             &out.join("blindness.json"),
             serde_json::to_string_pretty(&drops)?.as_bytes(),
@@ -224,14 +234,6 @@ struct EvalRun<'a> {
     checkpoint: &'a Path,
 }
 
-/// With a stop threshold, the % of episodes the agent stopped at a decision whose stop
-/// probability reached it (`EpisodeRecord::stopped_with`).
-fn threshold_share(records: &[EpisodeRecord], threshold: Option<f64>) -> Option<f64> {
-    let t = threshold? as f32;
-    let n = records.iter().filter(|r| r.stopped_with(t)).count();
-    Some(100.0 * n as f64 / records.len().max(1) as f64)
-}
-
 impl EvalRun<'_> {
     /// The row name: the policy, `+ blind` with zeroed features.
     fn name(&self) -> String {
@@ -282,7 +284,8 @@ impl EvalRun<'_> {
             "features": if self.blind { "zeros" } else { "real" },
             "stop_rule": evaluator.setup.config.train.stop_rule,
             "stop_threshold": evaluator.setup.config.train.stop_threshold,
-            "stopped_at_threshold": threshold_share(&r.records, evaluator.setup.config.train.stop_threshold),
+            "stopped_at_threshold": evaluator.setup.config.train.stop_threshold
+                .map(|t| stopped_at_threshold(&r.records, t as f32)),
             "seconds": secs, "metrics": metrics, "chance_grounding": r.chance_grounding,
             "checkpoint": self.checkpoint.display().to_string(),
         });
@@ -292,59 +295,6 @@ impl EvalRun<'_> {
         )?;
         Ok(entry)
     }
-}
-
-/// Per split and policy: SR and SPL with real features, with zeros, and what the zeros cost.
-fn blindness(all: &[Value]) -> Vec<Value> {
-    all.iter()
-        .filter(|e| e["features"] == "real")
-        .filter_map(|real| {
-            let name = real["exploit"].as_str()?;
-            let blind = all.iter().find(|e| {
-                e["split"] == real["split"]
-                    && e["exploit"].as_str() == Some(&format!("{name} (blind)"))
-            })?;
-            let m = |e: &Value, k: &str| e["metrics"][k].as_f64();
-            let (sr, spl) = (m(real, "sr")?, m(real, "spl")?);
-            let (bsr, bspl) = (m(blind, "sr")?, m(blind, "spl")?);
-            Some(json!({
-                "split": real["split"], "exploit": name,
-                "sr": sr, "blind_sr": bsr, "sr_drop": sr - bsr,
-                "spl": spl, "blind_spl": bspl, "spl_drop": spl - bspl,
-            }))
-        })
-        .collect()
-}
-
-fn blindness_table(drops: &[Value]) -> String {
-    let cols = ["sr", "blind_sr", "sr_drop", "spl", "blind_spl", "spl_drop"];
-    let rows: Vec<Vec<String>> = drops
-        .iter()
-        .map(|d| {
-            let mut row = vec![
-                d["split"].as_str().unwrap_or("").to_string(),
-                d["exploit"].as_str().unwrap_or("").to_string(),
-            ];
-            row.extend(
-                cols.iter()
-                    .map(|c| d[c].as_f64().map_or("-".into(), table::num)),
-            );
-            row
-        })
-        .collect();
-    table::render(
-        &[
-            "split",
-            "exploit",
-            "SR",
-            "blind SR",
-            "SR drop",
-            "SPL",
-            "blind SPL",
-            "SPL drop",
-        ],
-        &rows,
-    )
 }
 
 /// Table 3's layout (Table 4's for SOON): one row per policy, the metric columns of each split

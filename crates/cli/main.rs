@@ -5,6 +5,7 @@ mod bench;
 mod bench_model;
 mod bench_sos;
 mod bench_train;
+mod blindness;
 mod data;
 mod eval;
 mod features;

@@ -15,6 +15,9 @@ evaluations' output folders (same split, policy and checkpoint):
 Prints SR / SPL / TL per threshold (metrics as scripts/reference/r2r_eval.py). `--json`
 after the arguments prints the rows as JSON instead. Choose the threshold on val_seen and
 report val_unseen with `eval --stop-threshold`. Needs networkx.
+
+Exact for the deterministic policies only: under `random` the episodes of a batch share one
+random generator, so an episode that stops earlier changes the others' draws.
 """
 import json
 import os
@@ -62,6 +65,8 @@ def main(argv):
         sys.exit(__doc__)
     data, here_dir, rule_dir, split, policy = argv[:5]
     thresholds = [float(t) for t in argv[5].split(",")] if len(argv) == 6 else DEFAULT
+    if policy == "random":
+        sys.exit("random: its episodes share one random generator, so a threshold changes the other episodes too")
     with open(os.path.join(data, "r2r", f"R2R_{split}.json")) as f:
         items = json.load(f)
     gt = {f"{it['path_id']}_{j}": it for it in items for j in range(len(it["instructions"]))}
@@ -97,16 +102,16 @@ def main(argv):
             sr, spl, tl = sr + s, spl + p, tl + t
         n = len(records)
         rows.append({"threshold": th, "sr": 100 * sr / n, "spl": 100 * spl / n, "tl": tl / n,
-                     "stopped_by_threshold": 100 * cuts / n, "episodes": n})
+                     "stopped_at_threshold": 100 * cuts / n, "episodes": n})
     if as_json:
         print(json.dumps(rows))
         return
     print(f"{split} {policy}: {len(records)} episodes")
-    print("| stop threshold | SR | SPL | TL | stopped by the threshold |")
+    print("| stop threshold | SR | SPL | TL | stopped at the threshold |")
     print("|---:|---:|---:|---:|---:|")
     for r in rows:
         print(f"| {r['threshold']:.2f} | {r['sr']:.2f} | {r['spl']:.2f} | {r['tl']:.2f} | "
-              f"{r['stopped_by_threshold']:.1f}% |")
+              f"{r['stopped_at_threshold']:.1f}% |")
 
 
 if __name__ == "__main__":

@@ -89,6 +89,13 @@ impl EpisodeRecord {
     }
 }
 
+/// With a stop threshold `p`, the % of `records` that [`EpisodeRecord::stopped_with`] `p`: the
+/// threshold's stops and the argmax stops that also reached it.
+pub fn stopped_at_threshold(records: &[EpisodeRecord], p: f32) -> f64 {
+    let n = records.iter().filter(|r| r.stopped_with(p)).count();
+    100.0 * n as f64 / records.len().max(1) as f64
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -121,5 +128,9 @@ mod tests {
             !episode(true, moved).stopped_with(0.1),
             "its last decision moved on"
         );
+        let stop = StepRecord::explore(1, "b", 1.0, 0.0, 0.3);
+        let two = [episode(true, stop.clone()), episode(false, stop)];
+        assert_eq!(stopped_at_threshold(&two, 0.2), 50.0);
+        assert_eq!(stopped_at_threshold(&[], 0.2), 0.0);
     }
 }

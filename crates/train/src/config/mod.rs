@@ -38,6 +38,11 @@ pub struct ConfigError {
     pub msg: String,
 }
 
+/// A stop threshold (`train.stop_threshold`) is a probability in (0, 1].
+pub fn valid_stop_threshold(t: f64) -> bool {
+    t > 0.0 && t <= 1.0
+}
+
 impl RunConfig {
     pub fn from_toml(text: &str, file: &Path) -> Result<Self, ConfigError> {
         let err = |msg: String| ConfigError {
@@ -149,12 +154,10 @@ impl RunConfig {
                 t.ema_decay
             ));
         }
-        if let Some(th) = t.stop_threshold {
-            if !(th > 0.0 && th <= 1.0) {
-                return Err(format!(
-                    "train.stop_threshold = {th} must lie in (0, 1] (leave it out for the argmax stop)"
-                ));
-            }
+        if let Some(th) = t.stop_threshold.filter(|&th| !valid_stop_threshold(th)) {
+            return Err(format!(
+                "train.stop_threshold = {th} must lie in (0, 1] (unset: the argmax stop)"
+            ));
         }
         if !(t.lr > 0.0 && t.lr.is_finite()) {
             return Err(format!("train.lr = {} must be a positive number", t.lr));

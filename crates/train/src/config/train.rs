@@ -65,9 +65,9 @@ pub struct TrainConfig {
     pub stop_rule: StopRule,
     /// Evaluation: the greedy agent also stops wherever its stop probability reaches this
     /// threshold, not only where the stop token wins the argmax (unset = argmax only). The
-    /// stop token competes with every frontier node, so at a recognised goal it often holds
-    /// 0.2-0.4 and loses; pick the threshold on val_seen (`scripts/diagnose/stop_threshold.py`
-    /// sweeps it from two evaluations). Training rollouts never use it.
+    /// stop token competes with every frontier node and rarely wins outright; pick the
+    /// threshold on val_seen (`scripts/diagnose/stop_threshold.py` sweeps it from two
+    /// evaluations). Training rollouts never use it.
     pub stop_threshold: Option<f64>,
     /// Teacher rollouts leave the ground-truth path at a step with this probability
     /// (mode-selector demonstrations).
