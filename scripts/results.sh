@@ -89,6 +89,15 @@ done
     --split val_seen,val_unseen --exploit none,spectral --blind --stop-threshold 0.2 \
     --out "$OUT/stop_threshold/r2r_match_ema.0.2"
 
+# The same R2R run to the end of its schedule (docs/RESULTS.md "The stop threshold"), with
+# and without the threshold.
+for th in none 0.2; do
+    "$BIN" eval --config checkpoints/published/r2r_match_ema8k/run-config.toml --data-dir "$DATA" \
+        --checkpoint checkpoints/published/r2r_match_ema8k/agent.safetensors \
+        --split val_seen,val_unseen --exploit none,spectral --blind --stop-threshold "$th" \
+        --out "$OUT/stop_threshold/r2r_match_ema8k.$th"
+done
+
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").
 "$BIN" eval --config checkpoints/published/reverie_match_ema/run-config.toml --data-dir "$DATA" \

@@ -249,6 +249,24 @@ fn the_published_r2r_match_ema_checkpoint_reproduces_its_numbers() {
     );
 }
 
+/// The same run to the end of its schedule (docs/RESULTS.md "The stop threshold"), its best
+/// average at 8,000, evaluated with the stop threshold chosen on val_seen.
+#[test]
+fn the_published_r2r_match_ema8k_checkpoint_reproduces_its_numbers() {
+    published_reproduces_with(
+        "checkpoints/published/r2r_match_ema8k/run-config.toml",
+        "checkpoints/published/r2r_match_ema8k/agent.safetensors",
+        48,
+        &["--stop-threshold", "0.2"],
+        &[
+            ("sr", 43.75),
+            ("spl", 29.651564518809675),
+            ("ndtw", 40.50233772739368),
+            ("tl", 18.35141013672928),
+        ],
+    );
+}
+
 #[test]
 fn the_published_reverie_match_checkpoint_reproduces_its_numbers() {
     published_reproduces(
@@ -306,11 +324,22 @@ fn the_published_reverie_match_ema_checkpoint_reproduces_its_numbers() {
 /// `eval --exploit spectral` of a committed checkpoint on `limit` val_unseen episodes gives
 /// the metrics measured when it was published (docs/RESULTS.md).
 fn published_reproduces(config: &str, checkpoint: &str, limit: usize, want: &[(&str, f64)]) {
+    published_reproduces_with(config, checkpoint, limit, &[], want);
+}
+
+/// [`published_reproduces`] with `extra` eval flags.
+fn published_reproduces_with(
+    config: &str,
+    checkpoint: &str,
+    limit: usize,
+    extra: &[&str],
+    want: &[(&str, f64)],
+) {
     let Some(data) = data_with_minilm() else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
-    let m = published_eval(&data, config, checkpoint, limit, &[], dir.path());
+    let m = published_eval(&data, config, checkpoint, limit, extra, dir.path());
     assert_metrics(checkpoint, &m[0]["metrics"], want);
 }
 
