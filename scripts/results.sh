@@ -98,6 +98,20 @@ for th in none 0.2; do
         --out "$OUT/stop_threshold/r2r_match_ema8k.$th"
 done
 
+for rule in here best_stop; do
+    "$BIN" eval --config checkpoints/published/r2r_match_ema8k/run-config.toml --data-dir "$DATA" \
+        --checkpoint checkpoints/published/r2r_match_ema8k/agent.safetensors \
+        --split val_seen,val_unseen --exploit none,spectral --stop-rule "$rule" \
+        --out "$OUT/stop_threshold/r2r_match_ema8k.$rule"
+done
+for split in val_seen val_unseen; do
+    for policy in none spectral; do
+        python3 scripts/diagnose/stop_threshold.py "$DATA" "$OUT/stop_threshold/r2r_match_ema8k.here" \
+            "$OUT/stop_threshold/r2r_match_ema8k.best_stop" "$split" "$policy" 0.3,0.25,0.2,0.15 \
+            > "$OUT/stop_threshold/r2r_match_ema8k.$split.$policy.md"
+    done
+done
+
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").
 "$BIN" eval --config checkpoints/published/reverie_match_ema/run-config.toml --data-dir "$DATA" \
