@@ -2,7 +2,7 @@
 //! policy may choose, the map node minimising `d(cur, v) + d(v, goal)` (true geodesic
 //! distances), or stop once the agent stands at a goal.
 
-use crate::map::MapTokens;
+use crate::map::{MapTokens, STOP_TOKEN};
 use me_env::metrics::goal_distance;
 use me_env::NavGraph;
 
@@ -12,9 +12,9 @@ use me_env::NavGraph;
 /// them (DUET's convention); going back is the exploitation mode's job.
 pub fn teacher_token(g: &NavGraph, tokens: &MapTokens, current: usize, goals: &[usize]) -> usize {
     if goals.contains(&current) {
-        return 0;
+        return STOP_TOKEN;
     }
-    let mut best = (0, f64::INFINITY);
+    let mut best = (STOP_TOKEN, f64::INFINITY);
     for (i, (node, &ok)) in tokens.nodes.iter().zip(&tokens.allowed).enumerate() {
         if let (Some(v), true) = (node, ok) {
             let cost = g.dist(current, *v) + goal_distance(g, *v, goals);

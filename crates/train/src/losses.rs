@@ -12,6 +12,18 @@ pub fn imitation_loss(logits: Tensor<2>, targets: Tensor<1, Int>) -> Tensor<1> {
     logp.neg().mean()
 }
 
+/// `L_IL` with a weight per row: `sum_r w_r CE_r` of `logits` `[R, N]` against `targets`
+/// `[R]`, weights `[R]` (a sum, not a mean: the caller normalises per episode).
+pub fn weighted_imitation_loss(
+    logits: Tensor<2>,
+    targets: Tensor<1, Int>,
+    weights: Tensor<1>,
+) -> Tensor<1> {
+    let r = logits.dims()[0];
+    let logp = log_softmax(logits, 1).gather(1, targets.reshape([r, 1]));
+    (logp.reshape([r]) * weights).sum().neg()
+}
+
 /// `L_mode`: binary cross-entropy of `P_explore` `[B]` against `gt` `[B]` (1 on the
 /// ground-truth path, else 0).
 pub fn mode_loss(p_explore: Tensor<1>, gt: Tensor<1>) -> Tensor<1> {
@@ -96,6 +108,17 @@ mod tests {
         assert!((scalar(mse) - 0.125).abs() < 1e-6);
         assert_eq!(progress_target(3.0, 12.0), 0.75);
         assert_eq!(progress_target(20.0, 12.0), 0.0);
+    }
+
+    #[test]
+    fn the_weighted_imitation_loss_sums_weighted_cross_entropies() {
+        let d = dev();
+        // Row 0: p(token 1) = 3/4; row 1: p(token 0) = 1/2. Weights 1 and 3.
+        let logits = Tensor::<2>::from_floats([[0.0, 3.0f32.ln()], [0.0, 0.0]], &d);
+        let t = Tensor::<1, Int>::from_data(TensorData::new(vec![1i64, 0], [2]), &d);
+        let w = Tensor::<1>::from_floats([1.0, 3.0], &d);
+        let want = (4.0f64 / 3.0).ln() + 3.0 * 2.0f64.ln();
+        assert!((scalar(weighted_imitation_loss(logits, t, w)) - want).abs() < 1e-5);
     }
 
     #[test]

@@ -50,6 +50,9 @@ pub struct TopoMap {
     step: usize,
 }
 
+/// The stop token's index in every [`MapTokens`] (Sec. 3.2: the map's nodes plus a stop node).
+pub const STOP_TOKEN: usize = 0;
+
 /// The model's view of the map at one step, as plain row-major arrays.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MapTokens {

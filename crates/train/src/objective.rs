@@ -5,7 +5,11 @@
 
 use crate::config::LossWeights;
 use crate::log::A2cLog;
-use crate::losses::{correlation_loss, imitation_loss, mode_loss, progress_loss, progress_target};
+use crate::losses::{
+    correlation_loss, imitation_loss, mode_loss, progress_loss, progress_target,
+    weighted_imitation_loss,
+};
+use crate::map::STOP_TOKEN;
 use crate::rl::{
     advantages, discounted_returns, episode_rewards, fidelity_rewards, Reward, RewardKind, Standing,
 };
@@ -132,11 +136,13 @@ fn shared_terms(
     }
 }
 
-/// Cross-entropy of the labelled rows of `logits` `[R, K]`, scaled by `rows / batch`: `L_IL`
-/// with the expert's tokens, `L_OG` with the target object's index.
+/// Cross-entropy of the labelled rows of `logits` `[R, K]`, each row weighted by
+/// `weight(label)`, summed and divided by `batch`: `L_IL` with the expert's tokens, `L_OG`
+/// with the target object's index.
 fn labelled_ce(
     logits: &Tensor<2>,
     labels: &[Option<usize>],
+    weight: impl Fn(usize) -> f32,
     batch: usize,
     device: &Device,
 ) -> Option<Tensor<1>> {
@@ -144,24 +150,38 @@ fn labelled_ce(
     if rows.is_empty() {
         return None;
     }
-    let targets = ints(
-        rows.iter().map(|&r| labels[r].unwrap() as i64).collect(),
-        device,
-    );
+    let picked_labels: Vec<usize> = rows.iter().map(|&r| labels[r].unwrap()).collect();
+    let targets = ints(picked_labels.iter().map(|&l| l as i64).collect(), device);
     let picked = logits
         .clone()
         .select(0, ints(rows.iter().map(|&r| r as i64).collect(), device));
-    Some(imitation_loss(picked, targets).mul_scalar(rows.len() as f32 / batch as f32))
+    let weights: Vec<f32> = picked_labels.iter().map(|&l| weight(l)).collect();
+    // Unweighted: the mean as before, so that runs at `il_stop = 1` repeat bit for bit.
+    if weights.iter().all(|&w| w == 1.0) {
+        return Some(imitation_loss(picked, targets).mul_scalar(rows.len() as f32 / batch as f32));
+    }
+    Some(
+        weighted_imitation_loss(picked, targets, floats(weights, device))
+            .mul_scalar(1.0 / batch as f32),
+    )
 }
 
-/// `L_IL` of the rows the expert labelled.
+/// `L_IL` of the rows the expert labelled, stop labels (token 0) weighted `il_stop`.
 fn imitation_term(
     d: &DecisionStep,
     o: &StepOutput,
+    il_stop: f64,
     batch: usize,
     device: &Device,
 ) -> Option<Tensor<1>> {
-    labelled_ce(&o.logits, &d.expert, batch, device)
+    let weight = |token: usize| {
+        if token == STOP_TOKEN {
+            il_stop as f32
+        } else {
+            1.0
+        }
+    };
+    labelled_ce(&o.logits, &d.expert, weight, batch, device)
 }
 
 /// `L_OG` of the rows standing at a goal that shows the target object (REVERIE).
@@ -171,7 +191,13 @@ fn grounding_term(
     batch: usize,
     device: &Device,
 ) -> Option<Tensor<1>> {
-    labelled_ce(o.object_logits.as_ref()?, &d.object_target, batch, device)
+    labelled_ce(
+        o.object_logits.as_ref()?,
+        &d.object_target,
+        |_| 1.0,
+        batch,
+        device,
+    )
 }
 
 /// DAgger's objective (docs/DESIGN.md 5) of one rollout, from the model's outputs `outs` at its
@@ -187,7 +213,7 @@ pub fn dagger_objective(
     let mut acc = Acc::new();
     for (d, o) in r.decisions.iter().zip(outs) {
         shared_terms(&mut acc, d, o, d0, batch, device);
-        if let Some(t) = imitation_term(d, o, batch, device) {
+        if let Some(t) = imitation_term(d, o, w.il_stop, batch, device) {
             acc.add(Term::Il, t);
         }
         if let Some(t) = grounding_term(d, o, batch, device) {
@@ -372,4 +398,29 @@ pub fn a2c_objective(
         Term::Il | Term::Og => 0.0,
     })?;
     Some((o, log))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scalar(t: Tensor<1>) -> f64 {
+        t.into_scalar::<f32>() as f64
+    }
+
+    #[test]
+    fn stop_labels_weigh_il_stop_and_unlabelled_rows_nothing() {
+        let d = me_model::DeviceKind::Ndarray.device(false);
+        // Row 0 labelled stop with p = 1/2, row 1 unlabelled, row 2 labelled token 1 with
+        // p = 3/4; a batch of 2 episodes.
+        let logits = Tensor::<2>::from_floats([[0.0, 0.0], [5.0, -5.0], [0.0, 3.0f32.ln()]], &d);
+        let labels = [Some(STOP_TOKEN), None, Some(1)];
+        let (ce_stop, ce_move) = (2.0f64.ln(), (4.0f64 / 3.0).ln());
+        let stop3 = |t: usize| if t == STOP_TOKEN { 3.0 } else { 1.0 };
+        let plain = labelled_ce(&logits, &labels, |_| 1.0, 2, &d).unwrap();
+        let weighted = labelled_ce(&logits, &labels, stop3, 2, &d).unwrap();
+        assert!((scalar(plain) - (ce_stop + ce_move) / 2.0).abs() < 1e-5);
+        assert!((scalar(weighted) - (3.0 * ce_stop + ce_move) / 2.0).abs() < 1e-5);
+        assert!(labelled_ce(&logits, &[None, None, None], stop3, 2, &d).is_none());
+    }
 }

@@ -165,6 +165,10 @@ impl RunConfig {
         if !(0.0..=1.0).contains(&t.ml_weight) || !(0.0..=1.0).contains(&t.gamma) {
             return Err("train.ml_weight and train.gamma must lie in [0, 1]".into());
         }
+        t.loss.validate("train.loss")?;
+        if let Some(w) = &t.student_loss {
+            w.validate("train.student_loss")?;
+        }
         self.data.objpos.validate()?;
         if self.train.exploit == ExploitPolicy::Learned && self.sos.learned_model.is_none() {
             return Err(
@@ -204,6 +208,44 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("ill"), "{e}");
+        let c = parse("[train.loss]\nil_stop = 3.0\n").unwrap();
+        assert_eq!((c.train.loss.il_stop, c.train.loss.il), (3.0, 1.0));
+        for (text, key) in [
+            ("[train.loss]\nil_stop = -1.0\n", "train.loss.il_stop"),
+            ("[train.loss]\nmode = nan\n", "train.loss.mode"),
+            ("[train.student_loss]\nil = -0.5\n", "train.student_loss.il"),
+        ] {
+            let e = parse(text).unwrap_err().to_string();
+            assert!(e.contains(key), "{text}: {e}");
+        }
+    }
+
+    /// Every config the repository ships parses and validates (a renamed or misspelt key in
+    /// one of them would otherwise surface only when a user runs it).
+    #[test]
+    fn every_shipped_config_loads() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let mut n = 0;
+        for dir in [
+            "configs",
+            "checkpoints/published",
+            "checkpoints/experiments",
+        ] {
+            let mut files = Vec::new();
+            for e in std::fs::read_dir(root.join(dir)).unwrap() {
+                let p = e.unwrap().path();
+                if p.extension().is_some_and(|x| x == "toml") {
+                    files.push(p);
+                } else if p.join("run-config.toml").is_file() {
+                    files.push(p.join("run-config.toml"));
+                }
+            }
+            for f in files {
+                RunConfig::load(&f).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
+        }
+        assert!(n > 20, "only {n} configs found");
     }
 
     #[test]

@@ -14,6 +14,11 @@ pub struct LossWeights {
     pub progress: f64,
     pub corr: f64,
     pub il: f64,
+    /// Within `L_IL`, the weight of the decisions whose expert label is stop (1 = the
+    /// paper's plain cross-entropy). The stop label comes once per episode against a move
+    /// at every other decision, and the stop token shares one softmax with every frontier
+    /// node: an agent trained at 1 rarely ranks stop first where it should.
+    pub il_stop: f64,
     pub og: f64,
 }
 
@@ -96,6 +101,26 @@ pub struct TrainConfig {
     pub out: PathBuf,
 }
 
+impl LossWeights {
+    /// Every weight finite and non-negative; `section` names the table in the error
+    /// (`train.loss` or `train.student_loss`).
+    pub fn validate(&self, section: &str) -> Result<(), String> {
+        for (k, w) in [
+            ("mode", self.mode),
+            ("progress", self.progress),
+            ("corr", self.corr),
+            ("il", self.il),
+            ("il_stop", self.il_stop),
+            ("og", self.og),
+        ] {
+            if !(w.is_finite() && w >= 0.0) {
+                return Err(format!("{section}.{k} = {w} must be a non-negative number"));
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Default for LossWeights {
     fn default() -> Self {
         LossWeights {
@@ -103,6 +128,7 @@ impl Default for LossWeights {
             progress: 1.0,
             corr: 1.0,
             il: 1.0,
+            il_stop: 1.0,
             og: 1.0,
         }
     }
