@@ -220,32 +220,36 @@ mod tests {
         }
     }
 
-    /// Every config the repository ships parses and validates (a renamed or misspelt key in
-    /// one of them would otherwise surface only when a user runs it).
+    /// Every `.toml` the repository ships under `configs/` and `checkpoints/{published,
+    /// experiments}/` (run configs, exports', stage configs) parses and validates: a renamed or
+    /// misspelt key in one of them would otherwise surface only when a user runs it.
     #[test]
     fn every_shipped_config_loads() {
+        fn tomls(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
+            let entries =
+                std::fs::read_dir(dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+            for e in entries {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    tomls(&p, out);
+                } else if p.extension().is_some_and(|x| x == "toml") {
+                    out.push(p);
+                }
+            }
+        }
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        let mut n = 0;
+        let mut files = Vec::new();
         for dir in [
             "configs",
             "checkpoints/published",
             "checkpoints/experiments",
         ] {
-            let mut files = Vec::new();
-            for e in std::fs::read_dir(root.join(dir)).unwrap() {
-                let p = e.unwrap().path();
-                if p.extension().is_some_and(|x| x == "toml") {
-                    files.push(p);
-                } else if p.join("run-config.toml").is_file() {
-                    files.push(p.join("run-config.toml"));
-                }
-            }
-            for f in files {
-                RunConfig::load(&f).unwrap_or_else(|e| panic!("{e}"));
-                n += 1;
-            }
+            tomls(&root.join(dir), &mut files);
         }
-        assert!(n > 20, "only {n} configs found");
+        for f in &files {
+            RunConfig::load(f).unwrap_or_else(|e| panic!("{e}"));
+        }
+        assert!(files.len() > 50, "only {} configs found", files.len());
     }
 
     #[test]
