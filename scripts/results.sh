@@ -112,6 +112,35 @@ for split in val_seen val_unseen; do
     done
 done
 
+# Two fine-tunes of r2r_match_ema8k and their control (docs/RESULTS.md "Two fine-tunes of
+# r2r_match_ema8k"): feature dropout (published), the stop-label weight, neither. Per agent:
+# both splits blinded at each threshold given (none = off), a `here` evaluation, and the
+# threshold sweep from it and the unthresholded one (val_seen picks the threshold).
+finetune() {
+    local dir=$1 agent=$2 th split policy
+    shift 2
+    for th in none "$@"; do
+        "$BIN" eval --config "$dir/$agent/run-config.toml" --data-dir "$DATA" \
+            --checkpoint "$dir/$agent/agent.safetensors" \
+            --split val_seen,val_unseen --exploit none,spectral --blind --stop-threshold "$th" \
+            --out "$OUT/finetunes/$agent.$th"
+    done
+    "$BIN" eval --config "$dir/$agent/run-config.toml" --data-dir "$DATA" \
+        --checkpoint "$dir/$agent/agent.safetensors" \
+        --split val_seen,val_unseen --exploit none,spectral --stop-rule here \
+        --out "$OUT/finetunes/$agent.here"
+    for split in val_seen val_unseen; do
+        for policy in none spectral; do
+            python3 scripts/diagnose/stop_threshold.py "$DATA" "$OUT/finetunes/$agent.here" \
+                "$OUT/finetunes/$agent.none" "$split" "$policy" 0.5,0.4,0.3,0.25,0.2,0.15 \
+                > "$OUT/finetunes/$agent.$split.$policy.md"
+        done
+    done
+}
+finetune checkpoints/published r2r_match_envdrop 0.2
+finetune checkpoints/experiments r2r_match_stopw 0.5
+finetune checkpoints/experiments r2r_match_stopw1
+
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").
 "$BIN" eval --config checkpoints/published/reverie_match_ema/run-config.toml --data-dir "$DATA" \

@@ -267,6 +267,25 @@ fn the_published_r2r_match_ema8k_checkpoint_reproduces_its_numbers() {
     );
 }
 
+/// `r2r_match_ema8k` trained on for 2,000 iterations with feature dropout 0.3 (docs/RESULTS.md,
+/// "Two fine-tunes of r2r_match_ema8k"), its average at 2,000, with the stop threshold 0.2
+/// chosen on val_seen.
+#[test]
+fn the_published_r2r_match_envdrop_checkpoint_reproduces_its_numbers() {
+    published_reproduces_with(
+        "checkpoints/published/r2r_match_envdrop/run-config.toml",
+        "checkpoints/published/r2r_match_envdrop/agent.safetensors",
+        48,
+        &["--stop-threshold", "0.2"],
+        &[
+            ("sr", 50.0),
+            ("spl", 36.53701200031352),
+            ("ndtw", 46.56260845310792),
+            ("tl", 16.807422133515697),
+        ],
+    );
+}
+
 #[test]
 fn the_published_reverie_match_checkpoint_reproduces_its_numbers() {
     published_reproduces(
