@@ -113,7 +113,7 @@ for split in val_seen val_unseen; do
 done
 
 # Two fine-tunes of r2r_match_ema8k and their control (docs/RESULTS.md "Two fine-tunes of
-# r2r_match_ema8k"): feature dropout (published), the stop-label weight, neither. Per agent:
+# r2r_match_ema8k"): feature dropout 0.3 (published), the stop-label weight, neither, dropout 0.5. Per agent:
 # both splits blinded at each threshold given (none = off), a `here` evaluation, and the
 # threshold sweep from it and the unthresholded one (val_seen picks the threshold).
 finetune() {
@@ -140,6 +140,7 @@ finetune() {
 finetune checkpoints/published r2r_match_envdrop 0.2
 finetune checkpoints/experiments r2r_match_stopw 0.5
 finetune checkpoints/experiments r2r_match_stopw1
+finetune checkpoints/experiments r2r_match_envdrop5
 
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").
