@@ -4,12 +4,18 @@ use burn::prelude::*;
 use burn::tensor::activation::log_softmax;
 use burn::tensor::TensorData;
 
+/// The log-probability `[R]` of each row's target under the softmax of `logits` `[R, N]`.
+fn target_log_probs(logits: Tensor<2>, targets: Tensor<1, Int>) -> Tensor<1> {
+    let r = logits.dims()[0];
+    log_softmax(logits, 1)
+        .gather(1, targets.reshape([r, 1]))
+        .reshape([r])
+}
+
 /// `L_IL`: cross-entropy of the (masked) exploration logits `[B, N]` against the expert's
 /// tokens `[B]`, averaged over the batch.
 pub fn imitation_loss(logits: Tensor<2>, targets: Tensor<1, Int>) -> Tensor<1> {
-    let b = logits.dims()[0];
-    let logp = log_softmax(logits, 1).gather(1, targets.reshape([b, 1]));
-    logp.neg().mean()
+    target_log_probs(logits, targets).neg().mean()
 }
 
 /// `L_IL` with a weight per row: `sum_r w_r CE_r` of `logits` `[R, N]` against `targets`
@@ -19,9 +25,7 @@ pub fn weighted_imitation_loss(
     targets: Tensor<1, Int>,
     weights: Tensor<1>,
 ) -> Tensor<1> {
-    let r = logits.dims()[0];
-    let logp = log_softmax(logits, 1).gather(1, targets.reshape([r, 1]));
-    (logp.reshape([r]) * weights).sum().neg()
+    (target_log_probs(logits, targets) * weights).sum().neg()
 }
 
 /// `L_mode`: binary cross-entropy of `P_explore` `[B]` against `gt` `[B]` (1 on the

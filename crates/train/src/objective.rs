@@ -166,7 +166,7 @@ fn labelled_ce(
     )
 }
 
-/// `L_IL` of the rows the expert labelled, stop labels (token 0) weighted `il_stop`.
+/// `L_IL` of the rows the expert labelled, stop labels ([`STOP_TOKEN`]) weighted `il_stop`.
 fn imitation_term(
     d: &DecisionStep,
     o: &StepOutput,

@@ -15,9 +15,9 @@ pub struct LossWeights {
     pub corr: f64,
     pub il: f64,
     /// Within `L_IL`, the weight of the decisions whose expert label is stop (at a goal, or
-    /// the rare decision with nothing left to explore; 1 = the paper's plain cross-entropy). The stop label comes once per episode against a move
-    /// at every other decision, and the stop token shares one softmax with every frontier
-    /// node: an agent trained at 1 rarely ranks stop first where it should.
+    /// the rare decision with nothing left to explore; 1 = the paper's plain cross-entropy).
+    /// The stop label comes once per episode against a move at every other decision, and the
+    /// stop token shares one softmax with every frontier node.
     pub il_stop: f64,
     pub og: f64,
 }
