@@ -77,7 +77,8 @@ fn agent_exports() {
     let agent = c.init(&dev);
     me_model::io::save_safetensors(&agent, &c, &p).unwrap();
     let full = std::fs::read(&p).unwrap();
-    me_model::io::save_safetensors_with(&agent, &c, &p, false).unwrap();
+    me_model::io::save_safetensors_with(&agent, &c, &p, me_model::io::LanguageKept::Top(0))
+        .unwrap();
     let without_language = std::fs::read(&p).unwrap();
     let seeds = [full, without_language];
     fuzz(

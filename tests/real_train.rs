@@ -15,6 +15,23 @@ fn data_with_minilm() -> Option<std::path::PathBuf> {
     Some(data)
 }
 
+/// `train` for two iterations of `cfg` into `run`.
+fn train_two_iterations(cfg: &std::path::Path, data: &std::path::Path, run: &std::path::Path) {
+    ok(&[
+        "train",
+        "--config",
+        s(cfg),
+        "--data-dir",
+        s(data),
+        "--out",
+        s(run),
+        "--iters",
+        "2",
+        "--stop-after",
+        "2",
+    ]);
+}
+
 #[test]
 fn r2r_config_trains_and_every_policy_walks_valid_edges() {
     let Some(data) = data_with_minilm() else {
@@ -23,20 +40,7 @@ fn r2r_config_trains_and_every_policy_walks_valid_edges() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/r2r.toml");
     let run = dir.path().join("r2r");
-    let o = bin()
-        .args([
-            "train",
-            "--config",
-            s(&cfg),
-            "--data-dir",
-            s(&data),
-            "--out",
-            s(&run),
-        ])
-        .args(["--iters", "2", "--stop-after", "2"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", stderr(&o));
+    train_two_iterations(&cfg, &data, &run);
     let ck = run.join("iter-000002.bpk");
     assert!(ck.exists());
     // Eval scores through the same checks as `score`: every step must be a graph edge.
@@ -88,16 +92,7 @@ fn reverie_config_trains_object_grounding_and_names_objects() {
     let cfg = dir.path().join("reverie.toml");
     std::fs::write(&cfg, text).unwrap();
     let run = dir.path().join("run");
-    let train = [
-        "train",
-        "--config",
-        s(&cfg),
-        "--data-dir",
-        s(&data),
-        "--out",
-        s(&run),
-    ];
-    ok(&[&train[..], &["--iters", "2", "--stop-after", "2"]].concat());
+    train_two_iterations(&cfg, &data, &run);
     let log = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
     for v in log.lines().map(json).filter(|v| v["phase"] == "dagger") {
         // Teacher rollouts stop at the goal, which shows the target: L_OG is always there.
@@ -565,3 +560,77 @@ const STOP_THRESHOLD_METRICS: &[(&str, f64)] = &[
     ("spl", 40.443869898320564),
     ("tl", 17.48009674157182),
 ];
+
+/// A safetensors file's tensor names and raw bytes (header parsed by hand: no model needed).
+fn safetensors_tensors(path: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let bytes = std::fs::read(path).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header = json(std::str::from_utf8(&bytes[8..8 + n]).unwrap());
+    let data = &bytes[8 + n..];
+    header
+        .as_object()
+        .unwrap()
+        .iter()
+        .filter(|(k, _)| *k != "__metadata__")
+        .map(|(k, v)| {
+            let o = v["data_offsets"].as_array().unwrap();
+            let (a, b) = (
+                o[0].as_u64().unwrap() as usize,
+                o[1].as_u64().unwrap() as usize,
+            );
+            (k.clone(), data[a..b].to_vec())
+        })
+        .collect()
+}
+
+#[test]
+fn minilms_top_layer_learns_and_is_exported_without_the_frozen_rest() {
+    let Some(data) = data_with_minilm() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/r2r.toml");
+    let text = std::fs::read_to_string(&base)
+        .unwrap()
+        .replace(
+            "freeze_language = true",
+            "freeze_language = true\ntune_language_layers = 1",
+        )
+        .replace(
+            "warmup_iters = 100",
+            "warmup_iters = 0\nlanguage_lr_scale = 0.5",
+        );
+    assert!(text.contains("tune_language_layers") && text.contains("language_lr_scale"));
+    let cfg = dir.path().join("tune1.toml");
+    std::fs::write(&cfg, text).unwrap();
+    let run = dir.path().join("run");
+    train_two_iterations(&cfg, &data, &run);
+    let export = run.join("export/agent.safetensors");
+    let tensors = safetensors_tensors(&export);
+    let lang: Vec<&String> = tensors.keys().filter(|k| k.starts_with("lang.")).collect();
+    assert!(!lang.is_empty(), "the trained top layer is exported");
+    assert!(
+        lang.iter().all(|k| k.starts_with("lang.layers.5.")),
+        "only the top layer of MiniLM's six: {lang:?}"
+    );
+    let minilm = safetensors_tensors(&data.join("minilm-l6/model.safetensors"));
+    let pretrained = |name: &str| {
+        minilm
+            .get(name)
+            .or_else(|| minilm.get(&format!("bert.{name}")))
+            .unwrap_or_else(|| panic!("{name} in MiniLM"))
+    };
+    assert_ne!(
+        &tensors["lang.layers.5.ffn_out.weight"],
+        pretrained("encoder.layer.5.output.dense.weight"),
+        "the top layer learnt"
+    );
+    // The export evaluates as the run's own checkpoint: eval puts the trained top layer over
+    // the pretrained MiniLM it loads.
+    let eval = |ck: &std::path::Path, out: &str| {
+        published_eval(&data, s(&cfg), s(ck), 16, &[], &dir.path().join(out))
+    };
+    let from_export = eval(&export, "a");
+    let from_checkpoint = eval(&run.join("iter-000002.bpk"), "b");
+    assert_eq!(from_export[0]["metrics"], from_checkpoint[0]["metrics"]);
+}

@@ -1,11 +1,13 @@
 //! `train` and `export` (`eval` is in `eval.rs`): the product's main job.
 
 use anyhow::{anyhow, Context, Result};
+use burn::module::Module;
 use indicatif::{ProgressBar, ProgressStyle};
+use me_model::io::LanguageKept;
 use me_train::config::{RunConfig, WorldKind};
 use me_train::log::IterationLog;
 use me_train::setup::Setup;
-use me_train::trainer::{exports_without_language, train, Start, Stop, TrainHooks};
+use me_train::trainer::{exported_language, train, Start, Stop, TrainHooks};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -195,11 +197,15 @@ pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {
         root: dir.to_path_buf(),
     };
     let config = run.agent_config()?;
+    let mut language = LanguageKept::All;
     if a.without_language {
-        // Only a frozen encoder equals the published weights eval will load in its place.
+        // Only a frozen encoder equals the published weights eval will load in its place;
+        // its top layers that learnt, if any, are kept.
         let cfg = run.path("config.toml");
-        let frozen = RunConfig::load(&cfg).is_ok_and(|c| exports_without_language(&c));
-        if !frozen {
+        language = RunConfig::load(&cfg)
+            .map(|c| exported_language(&c))
+            .unwrap_or(LanguageKept::All);
+        if language == LanguageKept::All {
             return Err(anyhow!(
                 "--without-language: {} does not keep a pretrained language encoder frozen (model.size = \"minilm\", model.freeze_language = true); its trained encoder would be lost",
                 cfg.display()
@@ -210,11 +216,19 @@ pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {
     let mut agent = config.init(&device);
     me_model::io::load_checkpoint(&mut agent, &a.checkpoint)?;
     let tmp = a.out.with_extension("partial.safetensors");
-    me_model::io::save_safetensors_with(&agent, &config, &tmp, !a.without_language)?;
+    me_model::io::save_safetensors_with(&agent, &config, &tmp, language)?;
     std::fs::rename(&tmp, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
     let mut written = me_model::io::parameter_count(&agent);
-    if a.without_language {
-        written -= burn::module::Module::num_params(&agent.lang);
+    if let LanguageKept::Top(top) = language {
+        let lang = &agent.lang;
+        let kept: usize = lang
+            .layers
+            .iter()
+            .rev()
+            .take(top)
+            .map(|l| l.num_params())
+            .sum();
+        written -= lang.num_params() - kept;
     }
     eprintln!("exported {written} parameters to {}", a.out.display());
     Ok(ExitCode::SUCCESS)

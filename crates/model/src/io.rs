@@ -75,9 +75,23 @@ where
 /// pretrained encoder (MiniLM) is the published file itself, so the export need not repeat it.
 pub const WITHOUT_LANGUAGE: &str = "without_language";
 
+/// Metadata key of an export [`WITHOUT_LANGUAGE`] that still holds the encoder's top layers,
+/// trained on the frozen rest (their number).
+pub const LANGUAGE_TOP_LAYERS: &str = "language_top_layers";
+
+/// The language encoder's tensors an export keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LanguageKept {
+    /// All of them: the file is the whole agent.
+    All,
+    /// Only its top `n` layers (0: none), the ones trained on a frozen pretrained encoder
+    /// that the loader reads first ([`WITHOUT_LANGUAGE`]).
+    Top(usize),
+}
+
 /// Writes the agent's weights and config; atomic (temporary file, then rename).
 pub fn save_safetensors(agent: &Agent, config: &AgentConfig, path: &Path) -> Result<()> {
-    save_safetensors_with(agent, config, path, true)
+    save_safetensors_with(agent, config, path, LanguageKept::All)
 }
 
 /// Whether an export holds the language encoder (see [`WITHOUT_LANGUAGE`]).
@@ -92,12 +106,12 @@ fn is_language(path: &str) -> bool {
     path.starts_with("lang.")
 }
 
-/// [`save_safetensors`], leaving out the `lang.*` tensors unless `language`.
+/// [`save_safetensors`], with the `lang.*` tensors that `language` keeps.
 pub fn save_safetensors_with(
     agent: &Agent,
     config: &AgentConfig,
     path: &Path,
-    language: bool,
+    language: LanguageKept,
 ) -> Result<()> {
     let dir = path
         .parent()
@@ -117,10 +131,19 @@ pub fn save_safetensors_with(
         .with_to_adapter(BurnToPyTorchAdapter)
         .metadata("format", FORMAT)
         .metadata("config", config_json);
-    if !language {
-        store = store
-            .metadata(WITHOUT_LANGUAGE, "true")
-            .filter(PathFilter::new().with_predicate(|p, _| !is_language(p)));
+    if let LanguageKept::Top(top) = language {
+        let mut keep = PathFilter::new().with_predicate(|p, _| !is_language(p));
+        let layers = agent.lang.layers.len();
+        let kept: Vec<String> = (layers.saturating_sub(top)..layers)
+            .map(|i| i.to_string())
+            .collect();
+        if !kept.is_empty() {
+            keep = keep.with_regex(format!(r"^lang\.layers\.({})\.", kept.join("|")));
+        }
+        store = store.metadata(WITHOUT_LANGUAGE, "true").filter(keep);
+        if !kept.is_empty() {
+            store = store.metadata(LANGUAGE_TOP_LAYERS, kept.len().to_string());
+        }
     }
     let saved = agent
         .save_into(&mut store)

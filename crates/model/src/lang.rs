@@ -222,6 +222,19 @@ impl BertEncoder {
     /// `ids`: `[B, L]` token ids; `mask`: `[B, L]`, true for real tokens. Returns `[B, L, D]`.
     /// Padding positions get zero attention from every token.
     pub fn forward(&self, ids: Tensor<2, Int>, mask: Tensor<2, Bool>) -> Tensor<3> {
+        let x = self.forward_lower(ids, mask.clone(), 0);
+        self.forward_upper(x, mask, 0)
+    }
+
+    /// The embeddings and every layer but the top `top`: `[B, L]` -> `[B, L, D]`. With
+    /// [`BertEncoder::forward_upper`] this is [`BertEncoder::forward`], split where a frozen
+    /// encoder's fixed part ends and its trained top layers begin.
+    pub fn forward_lower(
+        &self,
+        ids: Tensor<2, Int>,
+        mask: Tensor<2, Bool>,
+        top: usize,
+    ) -> Tensor<3> {
         let l = ids.dims()[1];
         let d = self.norm.gamma.dims()[0];
         let pos = self
@@ -238,8 +251,47 @@ impl BertEncoder {
             .reshape([1, 1, d]);
         let mut x = self.norm.forward(self.word.forward(ids) + pos + typ);
         x = crate::dropout::dropout(&self.dropout, x);
+        self.run_layers(x, mask, 0..self.split(top))
+    }
+
+    /// The top `top` layers over [`BertEncoder::forward_lower`]'s output: `[B, L, D]`.
+    pub fn forward_upper(&self, x: Tensor<3>, mask: Tensor<2, Bool>, top: usize) -> Tensor<3> {
+        self.run_layers(x, mask, self.split(top)..self.layers.len())
+    }
+
+    /// This encoder with every weight fixed but the top `top` layers' (none fixed: `top` at
+    /// least the layer count). The fixed part then runs without a tape.
+    pub fn freeze_below(mut self, top: usize) -> Self {
+        let split = self.split(top);
+        self.word = self.word.no_grad();
+        self.position = self.position.no_grad();
+        self.token_type = self.token_type.no_grad();
+        self.norm = self.norm.no_grad();
+        self.layers = self
+            .layers
+            .into_iter()
+            .enumerate()
+            .map(|(i, l)| if i < split { l.no_grad() } else { l })
+            .collect();
+        self
+    }
+
+    /// Index of the first of the top `top` layers.
+    fn split(&self, top: usize) -> usize {
+        self.layers.len().saturating_sub(top)
+    }
+
+    fn run_layers(
+        &self,
+        mut x: Tensor<3>,
+        mask: Tensor<2, Bool>,
+        range: std::ops::Range<usize>,
+    ) -> Tensor<3> {
+        if range.is_empty() {
+            return x;
+        }
         let bias = key_mask_bias(mask);
-        for layer in &self.layers {
+        for layer in &self.layers[range] {
             x = layer.forward(x, Some(bias.clone())).0;
         }
         x
@@ -265,5 +317,66 @@ impl BertEncoder {
             .allow_partial(true)
             .validate(true);
         crate::io::load_store(self, path, &mut store, ignorable, |_| false)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::DeviceKind;
+
+    fn encoder(device: &Device) -> BertEncoder {
+        BertConfig::new()
+            .with_vocab_size(20)
+            .with_hidden(16)
+            .with_layers(3)
+            .with_heads(2)
+            .with_intermediate(32)
+            .with_max_position(16)
+            .with_dropout(0.0)
+            .init(device)
+    }
+
+    fn input(device: &Device) -> (Tensor<2, Int>, Tensor<2, Bool>) {
+        let ids = Tensor::<2, Int>::from_data(
+            TensorData::new(vec![1i64, 4, 7, 2, 1, 9, 2, 0], [2, 4]),
+            device,
+        );
+        let mask = Tensor::<2, Bool>::from_data(
+            TensorData::new(
+                vec![true, true, true, true, true, true, true, false],
+                [2, 4],
+            ),
+            device,
+        );
+        (ids, mask)
+    }
+
+    #[test]
+    fn the_lower_and_upper_parts_compose_to_the_whole_encoder() {
+        let dev = DeviceKind::Ndarray.device(false);
+        let enc = encoder(&dev);
+        let (ids, mask) = input(&dev);
+        let whole = enc.forward(ids.clone(), mask.clone());
+        for top in 0..=4 {
+            let lower = enc.forward_lower(ids.clone(), mask.clone(), top);
+            let split = enc.forward_upper(lower, mask.clone(), top);
+            assert_eq!(split.into_data(), whole.clone().into_data(), "top {top}");
+        }
+    }
+
+    #[test]
+    fn freezing_below_the_top_layers_leaves_only_those_trainable() {
+        let dev = DeviceKind::Ndarray.device(true);
+        let enc = encoder(&dev).freeze_below(1);
+        let (ids, mask) = input(&dev);
+        let out = enc.forward(ids, mask);
+        let grads = out.sum().backward();
+        let top = &enc.layers[2].ffn_out.weight;
+        assert!(top.is_require_grad() && top.grad(&grads).is_some());
+        for w in [&enc.layers[0].ffn_out.weight, &enc.layers[1].ffn_out.weight] {
+            assert!(!w.is_require_grad() && w.grad(&grads).is_none());
+        }
+        assert!(enc.word.weight.grad(&grads).is_none());
     }
 }

@@ -270,3 +270,40 @@ fn native_checkpoints_round_trip() {
     let mut wrong = AgentConfig::small(40).with_cross_layers(3).init(&dev);
     assert!(me_model::io::load_checkpoint(&mut wrong, &path).is_err());
 }
+
+#[test]
+fn an_export_without_the_language_keeps_only_the_top_layers_it_is_told_to() {
+    use me_model::io::{has_language, read_metadata, save_safetensors_with, LanguageKept};
+    let dev = device();
+    let c = config();
+    let trained = c.init(&dev);
+    let dir = tempfile::tempdir().unwrap();
+    let top = dir.path().join("top.safetensors");
+    let none = dir.path().join("none.safetensors");
+    save_safetensors_with(&trained, &c, &top, LanguageKept::Top(1)).unwrap();
+    save_safetensors_with(&trained, &c, &none, LanguageKept::Top(0)).unwrap();
+    assert!(!has_language(&top).unwrap() && !has_language(&none).unwrap());
+    assert_eq!(
+        read_metadata(&top)
+            .unwrap()
+            .get("language_top_layers")
+            .map(String::as_str),
+        Some("1")
+    );
+    assert!(!read_metadata(&none)
+        .unwrap()
+        .contains_key("language_top_layers"));
+    // Another agent stands for the pretrained encoder the loader reads first.
+    let weights = |l: &me_model::layer::EncoderLayer| l.ffn_out.weight.val().into_data();
+    let mut loaded = c.init(&dev);
+    let pretrained_lower = weights(&loaded.lang.layers[0]);
+    assert_ne!(pretrained_lower, weights(&trained.lang.layers[0]));
+    load_weights(&mut loaded, &top).unwrap();
+    assert_eq!(
+        weights(&loaded.lang.layers[1]),
+        weights(&trained.lang.layers[1])
+    );
+    assert_eq!(weights(&loaded.lang.layers[0]), pretrained_lower);
+    let size = |p: &Path| std::fs::metadata(p).unwrap().len();
+    assert!(size(&top) > size(&none));
+}

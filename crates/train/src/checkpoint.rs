@@ -7,7 +7,9 @@
 use crate::error::{io_err, Result, TrainError};
 use burn::optim::ModuleOptimizer;
 use me_env::io::write_atomic;
-use me_model::io::{checkpoint_bytes, load_checkpoint, load_weights, save_safetensors_with};
+use me_model::io::{
+    checkpoint_bytes, load_checkpoint, load_weights, save_safetensors_with, LanguageKept,
+};
 use me_model::{Agent, AgentConfig};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -140,7 +142,7 @@ impl RunDir {
     }
 
     /// Writes `export/`, the part of the run worth committing: the weights as safetensors
-    /// (without a frozen pretrained encoder when `language` is false), `progress.json` (the
+    /// (with the language tensors `language` keeps), `progress.json` (the
     /// state), `metrics.jsonl`, `run-config.toml` and, with `train.ema_decay`, the weight
     /// average as `ema.safetensors`. A run on another machine continues from it
     /// (`train --resume-from`), without the optimiser state.
@@ -149,7 +151,7 @@ impl RunDir {
         agent: &Agent,
         config: &AgentConfig,
         state: &RunState,
-        language: bool,
+        language: LanguageKept,
         ema: Option<&Agent>,
     ) -> Result<()> {
         let dir = self.path("export");

@@ -4,7 +4,8 @@
 //! once per instruction per run instead of once per rollout. A frozen encoder runs in
 //! evaluation mode, without a tape and without dropout, in training as in evaluation: the
 //! words a trained agent learnt from are the words it is evaluated on. The cache is shared
-//! by the data-parallel workers of an iteration (behind a lock).
+//! by the data-parallel workers of an iteration (behind a lock). An encoder whose top layers
+//! learn on top of a frozen rest caches the rest's output and runs the top layers per batch.
 
 use crate::tensors::host;
 use crate::threads::in_turn;
@@ -19,22 +20,40 @@ use std::sync::Mutex;
 pub const PREFILL_CHUNK: usize = 32;
 
 /// Encoder outputs `[len, D_lang]` by token ids; `None` = encode every batch afresh (a
-/// language encoder that learns).
+/// language encoder that learns). With `top` > 0 it keeps the output below the encoder's
+/// top `top` layers (`model.tune_language_layers`), which learn and run on every batch.
 pub struct WordCache {
     cache: Option<Mutex<HashMap<Vec<u32>, Vec<f32>>>>,
+    top: usize,
 }
 
 impl WordCache {
     /// No caching: the encoder's weights change between rollouts.
     pub fn off() -> Self {
-        WordCache { cache: None }
+        WordCache {
+            cache: None,
+            top: 0,
+        }
     }
 
     /// Caching: the encoder's weights stay fixed while this cache lives.
     pub fn frozen() -> Self {
+        Self::frozen_below(0)
+    }
+
+    /// Caching of the encoder's output below its top `top` layers: the rest of its weights
+    /// stay fixed while this cache lives, and the top layers run on every batch (with
+    /// their gradients, on a training device).
+    pub fn frozen_below(top: usize) -> Self {
         WordCache {
             cache: Some(Mutex::new(HashMap::new())),
+            top,
         }
+    }
+
+    /// The encoder's top layers run on every batch, not cached.
+    pub fn top_layers(&self) -> usize {
+        self.top
     }
 
     /// Whether encodings are kept (the encoder does not learn).
@@ -95,7 +114,7 @@ impl WordCache {
         let lang = agent.lang.valid();
         let encode = |one: &TokenBatch| -> Vec<f32> {
             let (i, m) = one.tensors(&inner);
-            host(lang.forward(i, m))
+            host(lang.forward_lower(i, m, self.top))
         };
         let outs = in_turn(jobs.len(), workers, |k| encode(&jobs[k]));
         let mut cache = lock(cache);
@@ -107,7 +126,8 @@ impl WordCache {
         }
     }
 
-    /// Words `[B, L, D]` (map width, gradients reach the word projection) and their mask
+    /// Words `[B, L, D]` (map width, gradients reach the word projection and the encoder's
+    /// uncached top layers) and their mask
     /// `[B, L]`, `L` the longest instruction of the batch.
     pub fn encode(
         &self,
@@ -136,6 +156,8 @@ impl WordCache {
             TensorData::new(padded, [batch.ids.len(), batch.len, d]),
             device,
         );
+        // Cached padding rows are zero, not the encoder's: the top layers never attend to them.
+        let words = agent.lang.forward_upper(words, mask.clone(), self.top);
         (agent.project_words(words), mask)
     }
 }
@@ -229,5 +251,29 @@ mod tests {
             5,
             "prefilled instructions are not encoded again"
         );
+    }
+
+    #[test]
+    fn a_cache_below_the_top_layer_encodes_as_the_whole_encoder_and_trains_only_that_layer() {
+        let dev = me_model::DeviceKind::Ndarray.device(true);
+        let mut config = AgentConfig::small(30).with_dropout(0.0);
+        // The top layer runs in training mode here: without dropout it computes what the
+        // cached whole encoder computed.
+        config.lang.dropout = 0.0;
+        let mut agent = config.init(&dev);
+        agent.lang = agent.lang.freeze_below(1);
+        let (a, b): (&[u32], &[u32]) = (&[1, 5, 7, 2], &[1, 9, 2]);
+        let whole = WordCache::frozen();
+        let below = WordCache::frozen_below(1);
+        assert_eq!((whole.top_layers(), below.top_layers()), (0, 1));
+        let (w0, _) = whole.encode(&agent, &[a, b], &dev);
+        let (w1, _) = below.encode(&agent, &[a, b], &dev);
+        let real = |w: Tensor<3>| w.slice([0..1, 0..4]);
+        let diff = max_diff(real(w0.clone()), real(w1.clone()));
+        assert!(diff < 1e-4, "{diff}");
+        let grads = w1.sum().backward();
+        let top = &agent.lang.layers[1].ffn_out.weight;
+        assert!(top.grad(&grads).is_some(), "the top layer learns");
+        assert!(agent.lang.layers[0].ffn_out.weight.grad(&grads).is_none());
     }
 }

@@ -21,11 +21,18 @@ pub fn initial_agent(setup: &Setup, device: &Device) -> Result<Agent> {
     if let Some(init) = &c.train.init {
         load_weights_as(&mut agent, &setup.agent, init, true)?;
     }
-    if c.model.freeze_language {
-        agent.lang = agent.lang.no_grad();
-    }
+    freeze_language(&mut agent, &c.model);
     materialize(&agent);
     Ok(agent)
+}
+
+/// Fixes the language encoder's weights when the config says so (`model.freeze_language`),
+/// all but its top `model.tune_language_layers` layers. Loaded tensors come back trainable,
+/// so this runs after every load of a training agent.
+pub fn freeze_language(agent: &mut Agent, m: &crate::config::ModelConfig) {
+    if m.freeze_language {
+        agent.lang = agent.lang.clone().freeze_below(m.tune_language_layers);
+    }
 }
 
 struct Materialize;

@@ -31,6 +31,30 @@ impl ModuleVisitor for Scale<'_> {
     }
 }
 
+struct Take<'a> {
+    from: &'a mut GradientsParams,
+    into: GradientsParams,
+}
+
+impl ModuleVisitor for Take<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if let Some(g) = self.from.remove::<D>(param.id) {
+            self.into.register(param.id, g);
+        }
+    }
+}
+
+/// Moves the gradients of `part`'s parameters out of `grads`, for a step of their own at
+/// another learning rate (`train.language_lr_scale`).
+pub fn take_grads<M: Module>(part: &M, grads: &mut GradientsParams) -> GradientsParams {
+    let mut t = Take {
+        from: grads,
+        into: GradientsParams::new(),
+    };
+    part.visit(&mut t);
+    t.into
+}
+
 /// The L2 norm of all gradients of `module` together.
 pub fn global_grad_norm<M: Module>(module: &M, grads: &GradientsParams) -> f64 {
     let mut v = SquaredNorm { grads, sum: 0.0 };
@@ -86,6 +110,23 @@ mod tests {
         // Under the limit nothing changes.
         assert!((clip_global_norm(&lin, &mut grads, 5.0) - 1.0).abs() < 1e-5);
         assert!((global_grad_norm(&lin, &grads) - 1.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn taking_a_parts_gradients_leaves_the_rest() {
+        let dev = me_model::DeviceKind::Ndarray.device(true);
+        let (a, b) = (
+            LinearConfig::new(3, 2).init(&dev),
+            LinearConfig::new(2, 1).init(&dev),
+        );
+        let x = Tensor::<2>::from_floats([[1.0, 2.0, 3.0]], &dev);
+        let loss = b.forward(a.forward(x)).sum();
+        let mut grads = GradientsParams::from_grads(loss.backward(), &vec![a.clone(), b.clone()]);
+        assert_eq!(grads.len(), 4);
+        let of_a = take_grads(&a, &mut grads);
+        assert_eq!((of_a.len(), grads.len()), (2, 2));
+        assert!(of_a.get::<2>(a.weight.id).is_some() && grads.get::<2>(a.weight.id).is_none());
+        assert!(grads.get::<2>(b.weight.id).is_some());
     }
 
     #[test]

@@ -316,6 +316,12 @@ impl Setup {
         let views = Views::open(&config, &loaded, dir, &language, phase)?;
         let match_words = views.words.filter(|_| grounds(dataset));
         let m = &config.model;
+        if m.tune_language_layers > language.bert.layers {
+            return Err(TrainError::Invalid(format!(
+                "model.tune_language_layers = {} is above the language encoder's {} layers",
+                m.tune_language_layers, language.bert.layers
+            )));
+        }
         let agent = AgentConfig::new(language.bert)
             .with_view_dim(views.source.dim())
             .with_pano_layers(m.pano_layers)

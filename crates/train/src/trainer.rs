@@ -20,15 +20,15 @@ use crate::evaluate::eval_subset;
 use crate::language::WordCache;
 pub use crate::loading::{architecture_mismatch, initial_agent, load_agent, load_any};
 use crate::log::{IterationLog, ValidationLog};
-use crate::optim::{clip_global_norm, learning_rate};
+use crate::optim::{clip_global_norm, learning_rate, take_grads};
 use crate::setup::{EpisodeInfo, Setup};
 use crate::validation::{keep_best, validate};
 use crate::workers::batch_gradients;
-use burn::module::Module;
 use burn::optim::{AdamWConfig, ModuleOptimizer};
 use burn::prelude::Device;
 use me_env::baselines::id_hash;
 use me_env::Episode;
+use me_model::io::LanguageKept;
 use me_model::Agent;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -134,10 +134,15 @@ pub enum Start {
     FromExport(PathBuf),
 }
 
-/// Whether a run's exports leave out the language encoder: a frozen pretrained MiniLM is the
-/// published file itself, which `eval` loads in its place.
-pub fn exports_without_language(c: &RunConfig) -> bool {
-    c.model.freeze_language && c.model.size == ModelSize::Minilm
+/// The language tensors a run's exports keep: a frozen pretrained MiniLM is the published
+/// file itself, which `eval` loads in its place, so only its top layers that learn
+/// (`model.tune_language_layers`) are the run's own.
+pub fn exported_language(c: &RunConfig) -> LanguageKept {
+    if c.model.freeze_language && c.model.size == ModelSize::Minilm {
+        LanguageKept::Top(c.model.tune_language_layers)
+    } else {
+        LanguageKept::All
+    }
 }
 
 /// The run folder's state at the start: a fresh folder gets the config (without the
@@ -166,10 +171,7 @@ fn open_run(
             )));
         }
         let (state, optim) = run.resume(agent, optim)?;
-        if c.model.freeze_language {
-            // Loaded tensors may come back trainable.
-            agent.lang = agent.lang.clone().no_grad();
-        }
+        crate::loading::freeze_language(agent, &c.model);
         truncate_log(&log_path, state.iter)?;
         return Ok((optim, state));
     }
@@ -218,7 +220,17 @@ fn update(
     }
     let grad_norm = clip_global_norm(&agent, &mut grads, t.grad_clip);
     let lr = learning_rate(it, t.warmup_iters, t.iters + t.a2c_iters, t.lr);
-    let agent = optim.step(lr, agent, grads);
+    let agent = if t.language_lr_scale == 1.0 {
+        optim.step(lr, agent, grads)
+    } else {
+        let language = take_grads(&agent.lang, &mut grads);
+        let agent = optim.step(lr, agent, grads);
+        // Disjoint parameters: each keeps its own optimiser state.
+        match language.len() {
+            0 => agent,
+            _ => optim.step(lr * t.language_lr_scale, agent, language),
+        }
+    };
     let log = IterationLog {
         iter: it + 1,
         shard,
@@ -277,13 +289,14 @@ pub fn train(
     let seconds_before = state.seconds;
     let budget_clock = Instant::now();
     let log_path = run.path("metrics.jsonl");
+    let top = c.model.tune_language_layers;
     let own = if c.model.freeze_language {
-        WordCache::frozen()
+        WordCache::frozen_below(top)
     } else {
         WordCache::off()
     };
     let language = match hooks.word_cache() {
-        Some(lent) if c.model.freeze_language => lent,
+        Some(lent) if c.model.freeze_language && lent.top_layers() == top => lent,
         _ => &own,
     };
     let mut batches = Batches {
@@ -339,8 +352,7 @@ pub fn train(
             state.seconds = seconds_before + started.elapsed().as_secs_f64();
             let avg = ema.as_ref().map(|e| &e.agent);
             run.save(&agent, &optim, &state, avg)?;
-            let language = !exports_without_language(c);
-            run.save_export(&agent, &setup.agent, &state, language, avg)?;
+            run.save_export(&agent, &setup.agent, &state, exported_language(c), avg)?;
         }
         if stops {
             break;

@@ -122,6 +122,12 @@ impl RunConfig {
                 m.map_hidden, m.map_heads
             ));
         }
+        if m.tune_language_layers > 0 && !m.freeze_language {
+            return Err(format!(
+                "model.tune_language_layers = {} needs model.freeze_language = true (without it every layer learns)",
+                m.tune_language_layers
+            ));
+        }
         let t = &self.train;
         if t.batch_size == 0 || t.max_steps == 0 || t.eval_batch == 0 || t.workers == 0 {
             return Err(
@@ -161,6 +167,12 @@ impl RunConfig {
         }
         if !(t.lr > 0.0 && t.lr.is_finite()) {
             return Err(format!("train.lr = {} must be a positive number", t.lr));
+        }
+        if !(t.language_lr_scale >= 0.0 && t.language_lr_scale.is_finite()) {
+            return Err(format!(
+                "train.language_lr_scale = {} must be a non-negative number",
+                t.language_lr_scale
+            ));
         }
         if !(0.0..=1.0).contains(&t.ml_weight) || !(0.0..=1.0).contains(&t.gamma) {
             return Err("train.ml_weight and train.gamma must lie in [0, 1]".into());
@@ -312,6 +324,30 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("needs model.size"), "{e}");
+    }
+
+    #[test]
+    fn tuned_language_layers_need_a_frozen_encoder_and_a_usable_rate() {
+        for (bad, key) in [
+            ("[model]\ntune_language_layers = 1", "model.freeze_language"),
+            (
+                "[train]\nlanguage_lr_scale = -0.1",
+                "train.language_lr_scale",
+            ),
+            (
+                "[train]\nlanguage_lr_scale = nan",
+                "train.language_lr_scale",
+            ),
+        ] {
+            let e = parse(bad).unwrap_err().to_string();
+            assert!(e.contains(key), "{bad}: {e}");
+        }
+        let ok = parse("[model]\nfreeze_language = true\ntune_language_layers = 1\n[train]\nlanguage_lr_scale = 0.1")
+            .unwrap();
+        assert_eq!(
+            (ok.model.tune_language_layers, ok.train.language_lr_scale),
+            (1, 0.1)
+        );
     }
 
     #[test]

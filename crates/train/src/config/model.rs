@@ -40,6 +40,11 @@ pub struct ModelConfig {
     /// Keep the language encoder's weights fixed (the pretrained MiniLM): much cheaper
     /// backward and optimiser steps.
     pub freeze_language: bool,
+    /// With `freeze_language`: the language encoder's top layers that learn all the same
+    /// (0 = none). The fixed rest is encoded once per instruction and cached; the top layers
+    /// run on every batch and are exported with the agent (MiniLM-L6: about 1.8M weights,
+    /// 7 MB, a layer).
+    pub tune_language_layers: usize,
     /// Width and heads of the map layers (panorama encoder, node tokens, cross-modal layers,
     /// heads), set together; 0 = the language encoder's (384 / 12 for MiniLM). A narrower map
     /// adds a learnt word projection and makes every navigation step several times cheaper.
@@ -70,6 +75,7 @@ impl Default for ModelConfig {
             max_words: 80,
             dropout: 0.1,
             freeze_language: false,
+            tune_language_layers: 0,
             map_hidden: 0,
             map_heads: 0,
             activation: Activation::Gelu,

@@ -32,6 +32,10 @@ pub struct TrainConfig {
     /// the same `seed` and `workers`.
     pub workers: usize,
     pub lr: f64,
+    /// The language encoder's learning rate as a multiple of `lr` (on the same schedule): a
+    /// pretrained encoder's layers that learn (`model.tune_language_layers`) usually want
+    /// far less than layers trained from scratch, e.g. 0.1.
+    pub language_lr_scale: f64,
     pub warmup_iters: usize,
     pub weight_decay: f64,
     /// Global gradient-norm clip.
@@ -141,6 +145,7 @@ impl Default for TrainConfig {
             batch_size: 8,
             workers: 1,
             lr: 1e-4,
+            language_lr_scale: 1.0,
             warmup_iters: 100,
             weight_decay: 0.01,
             grad_clip: 2.0,
