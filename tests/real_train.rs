@@ -632,5 +632,28 @@ fn minilms_top_layer_learns_and_is_exported_without_the_frozen_rest() {
     };
     let from_export = eval(&export, "a");
     let from_checkpoint = eval(&run.join("iter-000002.bpk"), "b");
+    // A run from that export that would not keep the trained layer is refused.
+    let lossy = dir.path().join("lossy.toml");
+    let text = std::fs::read_to_string(&base)
+        .unwrap()
+        .replace("[train]\n", &format!("[train]\ninit = {:?}\n", s(&export)));
+    std::fs::write(&lossy, text).unwrap();
+    let o = common::run(&[
+        "train",
+        "--config",
+        s(&lossy),
+        "--data-dir",
+        s(&data),
+        "--out",
+        s(&dir.path().join("lossy")),
+        "--iters",
+        "1",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("model.tune_language_layers = 1"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(from_export[0]["metrics"], from_checkpoint[0]["metrics"]);
 }

@@ -167,7 +167,7 @@ pub fn run(a: BenchTrainArgs) -> Result<ExitCode> {
             2
         })
         .max(1);
-    let words = WordCache::frozen();
+    let words = WordCache::frozen_below(setup.config.model.tune_language_layers);
     setup.config.model.device = DeviceKind::Flex;
     let cold = time_training(&mut setup, a.iters, 1, &words)?;
     println!(

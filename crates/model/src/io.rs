@@ -94,6 +94,20 @@ pub fn save_safetensors(agent: &Agent, config: &AgentConfig, path: &Path) -> Res
     save_safetensors_with(agent, config, path, LanguageKept::All)
 }
 
+/// How many of the language encoder's top layers an export without it still holds, trained
+/// ([`LANGUAGE_TOP_LAYERS`]; 0 when none, or when it holds the whole encoder).
+pub fn language_top_layers(path: &Path) -> Result<usize> {
+    match read_metadata(path)?.get(LANGUAGE_TOP_LAYERS) {
+        None => Ok(0),
+        Some(n) => n.parse().map_err(|_| {
+            ModelError::Invalid(format!(
+                "{}: metadata `{LANGUAGE_TOP_LAYERS}` = {n:?} is not a layer count",
+                path.display()
+            ))
+        }),
+    }
+}
+
 /// Whether an export holds the language encoder (see [`WITHOUT_LANGUAGE`]).
 pub fn has_language(path: &Path) -> Result<bool> {
     Ok(read_metadata(path)?

@@ -19,6 +19,7 @@ pub fn initial_agent(setup: &Setup, device: &Device) -> Result<Agent> {
         load_pretrained_language(&mut agent, dir)?;
     }
     if let Some(init) = &c.train.init {
+        keeps_trained_language(init, &c.model)?;
         load_weights_as(&mut agent, &setup.agent, init, true)?;
     }
     freeze_language(&mut agent, &c.model);
@@ -26,9 +27,26 @@ pub fn initial_agent(setup: &Setup, device: &Device) -> Result<Agent> {
     Ok(agent)
 }
 
+/// Refuses to start a run from `path`, an export holding MiniLM's top layers trained
+/// ([`me_model::io::language_top_layers`]), when the run would not keep them: its own
+/// exports would leave them out, and `eval` would put the pretrained ones in their place.
+pub fn keeps_trained_language(path: &Path, m: &crate::config::ModelConfig) -> Result<()> {
+    if path.extension().is_none_or(|e| e != "safetensors") || !path.exists() {
+        return Ok(());
+    }
+    let trained = me_model::io::language_top_layers(path)?;
+    if trained > 0 && (!m.freeze_language || m.tune_language_layers < trained) {
+        return Err(TrainError::Invalid(format!(
+            "{}: holds the language encoder's top {trained} layers trained; set model.freeze_language = true and model.tune_language_layers = {trained} (or more), or this run's exports would lose them",
+            path.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Fixes the language encoder's weights when the config says so (`model.freeze_language`),
-/// all but its top `model.tune_language_layers` layers. Loaded tensors come back trainable,
-/// so this runs after every load of a training agent.
+/// all but its top `model.tune_language_layers` layers. Runs after every load of a training
+/// agent, so that what is frozen follows the config whatever the file held.
 pub fn freeze_language(agent: &mut Agent, m: &crate::config::ModelConfig) {
     if m.freeze_language {
         agent.lang = agent.lang.clone().freeze_below(m.tune_language_layers);

@@ -183,7 +183,10 @@ fn open_run(
     }
     let _ = std::fs::remove_file(&log_path);
     let state = match start {
-        Start::FromExport(dir) => run.adopt_export(dir, agent)?,
+        Start::FromExport(dir) => {
+            crate::loading::keeps_trained_language(&dir.join("agent.safetensors"), &c.model)?;
+            run.adopt_export(dir, agent)?
+        }
         _ => RunState::default(),
     };
     let mut saved = c.clone();
