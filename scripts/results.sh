@@ -141,6 +141,7 @@ finetune checkpoints/published r2r_match_envdrop 0.2
 finetune checkpoints/experiments r2r_match_stopw 0.5
 finetune checkpoints/experiments r2r_match_stopw1
 finetune checkpoints/experiments r2r_match_envdrop5
+finetune checkpoints/published r2r_match_envdrop_long 0.2
 
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").

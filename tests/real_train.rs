@@ -281,6 +281,25 @@ fn the_published_r2r_match_envdrop_checkpoint_reproduces_its_numbers() {
     );
 }
 
+/// `r2r_match_envdrop` trained 4,000 iterations more with feature dropout 0.3 (docs/RESULTS.md,
+/// "A longer run with feature dropout"), its average at 3,000, with the stop threshold 0.2
+/// chosen on val_seen.
+#[test]
+fn the_published_r2r_match_envdrop_long_checkpoint_reproduces_its_numbers() {
+    published_reproduces_with(
+        "checkpoints/published/r2r_match_envdrop_long/run-config.toml",
+        "checkpoints/published/r2r_match_envdrop_long/agent.safetensors",
+        48,
+        &["--stop-threshold", "0.2"],
+        &[
+            ("sr", 50.0),
+            ("spl", 37.554967841874316),
+            ("ndtw", 48.46282097512858),
+            ("tl", 16.61777365864641),
+        ],
+    );
+}
+
 #[test]
 fn the_published_reverie_match_checkpoint_reproduces_its_numbers() {
     published_reproduces(
