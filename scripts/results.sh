@@ -25,6 +25,9 @@ mkdir -p "$OUT"
 "$BIN" eval --config configs/reverie_match.toml --data-dir "$DATA" \
     --checkpoint checkpoints/published/reverie_match/agent.safetensors \
     --split val_seen,val_unseen --exploit all --out "$OUT/reverie_match"
+"$BIN" eval --config configs/reverie_match.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/reverie_match/agent.safetensors \
+    --split val_unseen --exploit none,spectral --blind --out "$OUT/blind/reverie_match"
 "$BIN" eval --config configs/r2r_match_dagger.toml --data-dir "$DATA" \
     --checkpoint checkpoints/published/r2r_match/agent.safetensors \
     --split val_seen,val_unseen --exploit all --out "$OUT/r2r_match"
