@@ -580,25 +580,13 @@ const STOP_THRESHOLD_METRICS: &[(&str, f64)] = &[
     ("tl", 17.48009674157182),
 ];
 
-/// A safetensors file's tensor names and raw bytes (header parsed by hand: no model needed).
+/// A safetensors file's tensor names and raw bytes.
 fn safetensors_tensors(path: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     let bytes = std::fs::read(path).unwrap();
-    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
-    let header = json(std::str::from_utf8(&bytes[8..8 + n]).unwrap());
-    let data = &bytes[8 + n..];
-    header
-        .as_object()
-        .unwrap()
-        .iter()
-        .filter(|(k, _)| *k != "__metadata__")
-        .map(|(k, v)| {
-            let o = v["data_offsets"].as_array().unwrap();
-            let (a, b) = (
-                o[0].as_u64().unwrap() as usize,
-                o[1].as_u64().unwrap() as usize,
-            );
-            (k.clone(), data[a..b].to_vec())
-        })
+    let file = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    file.tensors()
+        .into_iter()
+        .map(|(name, view)| (name, view.data().to_vec()))
         .collect()
 }
 

@@ -218,18 +218,8 @@ pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {
     let tmp = a.out.with_extension("partial.safetensors");
     me_model::io::save_safetensors_with(&agent, &config, &tmp, language)?;
     std::fs::rename(&tmp, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
-    let mut written = me_model::io::parameter_count(&agent);
-    if let LanguageKept::Top(top) = language {
-        let lang = &agent.lang;
-        let kept: usize = lang
-            .layers
-            .iter()
-            .rev()
-            .take(top)
-            .map(|l| l.num_params())
-            .sum();
-        written -= lang.num_params() - kept;
-    }
+    let written = me_model::io::parameter_count(&agent) - agent.lang.num_params()
+        + language.parameters(&agent);
     eprintln!("exported {written} parameters to {}", a.out.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -89,6 +89,27 @@ pub enum LanguageKept {
     Top(usize),
 }
 
+impl LanguageKept {
+    /// The indices of `agent`'s encoder layers kept (with `All`, also its embeddings).
+    fn layers(self, agent: &Agent) -> std::ops::Range<usize> {
+        match self {
+            LanguageKept::All => 0..agent.lang.layers.len(),
+            LanguageKept::Top(top) => agent.lang.top_range(top),
+        }
+    }
+
+    /// How many of `agent`'s language encoder weights an export keeps.
+    pub fn parameters(self, agent: &Agent) -> usize {
+        match self {
+            LanguageKept::All => agent.lang.num_params(),
+            LanguageKept::Top(_) => agent.lang.layers[self.layers(agent)]
+                .iter()
+                .map(|l| l.num_params())
+                .sum(),
+        }
+    }
+}
+
 /// Writes the agent's weights and config; atomic (temporary file, then rename).
 pub fn save_safetensors(agent: &Agent, config: &AgentConfig, path: &Path) -> Result<()> {
     save_safetensors_with(agent, config, path, LanguageKept::All)
@@ -145,19 +166,15 @@ pub fn save_safetensors_with(
         .with_to_adapter(BurnToPyTorchAdapter)
         .metadata("format", FORMAT)
         .metadata("config", config_json);
-    if let LanguageKept::Top(top) = language {
+    if language != LanguageKept::All {
         let mut keep = PathFilter::new().with_predicate(|p, _| !is_language(p));
-        let layers = agent.lang.layers.len();
-        let kept: Vec<String> = (layers.saturating_sub(top)..layers)
-            .map(|i| i.to_string())
-            .collect();
+        let kept: Vec<String> = language.layers(agent).map(|i| i.to_string()).collect();
+        store = store.metadata(WITHOUT_LANGUAGE, "true");
         if !kept.is_empty() {
             keep = keep.with_regex(format!(r"^lang\.layers\.({})\.", kept.join("|")));
-        }
-        store = store.metadata(WITHOUT_LANGUAGE, "true").filter(keep);
-        if !kept.is_empty() {
             store = store.metadata(LANGUAGE_TOP_LAYERS, kept.len().to_string());
         }
+        store = store.filter(keep);
     }
     let saved = agent
         .save_into(&mut store)

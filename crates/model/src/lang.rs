@@ -251,18 +251,18 @@ impl BertEncoder {
             .reshape([1, 1, d]);
         let mut x = self.norm.forward(self.word.forward(ids) + pos + typ);
         x = crate::dropout::dropout(&self.dropout, x);
-        self.run_layers(x, mask, 0..self.split(top))
+        self.run_layers(x, mask, 0..self.top_range(top).start)
     }
 
     /// The top `top` layers over [`BertEncoder::forward_lower`]'s output: `[B, L, D]`.
     pub fn forward_upper(&self, x: Tensor<3>, mask: Tensor<2, Bool>, top: usize) -> Tensor<3> {
-        self.run_layers(x, mask, self.split(top)..self.layers.len())
+        self.run_layers(x, mask, self.top_range(top))
     }
 
     /// This encoder with every weight fixed but the top `top` layers' (none fixed: `top` at
     /// least the layer count). The fixed part then runs without a tape.
     pub fn freeze_below(mut self, top: usize) -> Self {
-        let split = self.split(top);
+        let split = self.top_range(top).start;
         self.word = self.word.no_grad();
         self.position = self.position.no_grad();
         self.token_type = self.token_type.no_grad();
@@ -276,9 +276,9 @@ impl BertEncoder {
         self
     }
 
-    /// Index of the first of the top `top` layers.
-    fn split(&self, top: usize) -> usize {
-        self.layers.len().saturating_sub(top)
+    /// Indices of the top `top` layers (all of them when `top` is at least the layer count).
+    pub fn top_range(&self, top: usize) -> std::ops::Range<usize> {
+        self.layers.len().saturating_sub(top)..self.layers.len()
     }
 
     fn run_layers(
