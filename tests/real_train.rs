@@ -5,16 +5,6 @@
 mod common;
 use common::*;
 
-/// The data directory when it holds the MiniLM encoder these configs load (else: skip).
-fn data_with_minilm() -> Option<std::path::PathBuf> {
-    let data = real_data()?;
-    if !data.join("minilm-l6/model.safetensors").exists() {
-        eprintln!("skipped: no minilm-l6 in {}", data.display());
-        return None;
-    }
-    Some(data)
-}
-
 /// `train` for two iterations of `cfg` into `run`.
 fn train_two_iterations(cfg: &std::path::Path, data: &std::path::Path, run: &std::path::Path) {
     ok(&[
@@ -438,40 +428,6 @@ fn best_stop_ends_at_the_most_confident_stop_on_real_data() {
         walked_back += 1;
     }
     assert!(walked_back > 0, "no episode walked back");
-}
-
-/// `eval --exploit spectral` with `extra` arguments, into `out`.
-fn published_eval(
-    data: &std::path::Path,
-    config: &str,
-    checkpoint: &str,
-    limit: usize,
-    extra: &[&str],
-    out: &std::path::Path,
-) -> serde_json::Value {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let (config, checkpoint) = (root.join(config), root.join(checkpoint));
-    let limit = limit.to_string();
-    let mut args = vec![
-        "eval",
-        "--config",
-        s(&config),
-        "--data-dir",
-        s(data),
-        "--checkpoint",
-        s(&checkpoint),
-        "--split",
-        "val_unseen",
-        "--limit",
-        &limit,
-        "--exploit",
-        "spectral",
-        "--json",
-        "--out",
-        s(out),
-    ];
-    args.extend_from_slice(extra);
-    json(&ok(&args))
 }
 
 fn assert_metrics(checkpoint: &str, got: &serde_json::Value, want: &[(&str, f64)]) {

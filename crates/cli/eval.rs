@@ -8,8 +8,8 @@ use anyhow::{anyhow, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use me_env::features::FeatureSource;
 use me_env::io::write_atomic;
-use me_report::record::stopped_at_threshold;
-use me_train::config::valid_stop_threshold;
+use me_report::record::{exploited_share, stopped_at_threshold};
+use me_train::config::{valid_explore_gate, valid_stop_threshold};
 use me_train::evaluate::Evaluator;
 use me_train::exploit::ExploitPolicy;
 use me_train::language::WordCache;
@@ -63,6 +63,12 @@ pub struct EvalArgs {
     /// and one `--stop-rule best_stop` evaluation.
     #[arg(long, value_name = "P")]
     pub stop_threshold: Option<String>,
+    /// The mode gate (overrides `train.explore_gate`, the paper's 0.5): a policy other than
+    /// `none` takes its local goal where `P_explore` falls below this probability in [0, 1]
+    /// (0 never exploits). The share of episodes that exploited is reported as `exploited`.
+    /// Choose it on val_seen, one evaluation per gate.
+    #[arg(long, value_name = "P")]
+    pub explore_gate: Option<f64>,
 }
 
 const TABLE3: [ExploitPolicy; 7] = [
@@ -100,6 +106,14 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
                     })?,
             ),
         };
+    }
+    if let Some(g) = a.explore_gate {
+        if !valid_explore_gate(g) {
+            return Err(anyhow!(
+                "--explore-gate {g}: use a probability in [0, 1] (0.5: the paper's gate)"
+            ));
+        }
+        c.train.explore_gate = g;
     }
     let policies = parse_policies(a.exploit.as_deref(), &c)?;
     if policies.contains(&ExploitPolicy::Learned) && c.sos.learned_model.is_none() {
@@ -169,6 +183,12 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     if let Some(t) = setup.config.train.stop_threshold {
         md.push_str(&format!(
             "\nStop threshold: {t} (the agent also stops where its stop probability reaches it).\n"
+        ));
+    }
+    if setup.config.train.explore_gate != 0.5 {
+        md.push_str(&format!(
+            "\nExplore gate: {} (the policies exploit where P_explore falls below it; the paper's is 0.5).\n",
+            setup.config.train.explore_gate
         ));
     }
     if a.blind {
@@ -286,6 +306,8 @@ impl EvalRun<'_> {
             "stop_threshold": evaluator.setup.config.train.stop_threshold,
             "stopped_at_threshold": evaluator.setup.config.train.stop_threshold
                 .map(|t| stopped_at_threshold(&r.records, t as f32)),
+            "explore_gate": evaluator.setup.config.train.explore_gate,
+            "exploited": exploited_share(&r.records),
             "seconds": secs, "metrics": metrics, "chance_grounding": r.chance_grounding,
             "checkpoint": self.checkpoint.display().to_string(),
         });

@@ -153,3 +153,48 @@ pub fn tensor_bytes(p: &Path) -> Vec<u8> {
     let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
     bytes[8 + n..].to_vec()
 }
+
+/// The data directory when it holds the MiniLM encoder the real-data configs load (else:
+/// `None`, and the caller skips, saying so).
+pub fn data_with_minilm() -> Option<std::path::PathBuf> {
+    let data = real_data()?;
+    if !data.join("minilm-l6/model.safetensors").exists() {
+        eprintln!("skipped: no minilm-l6 in {}", data.display());
+        return None;
+    }
+    Some(data)
+}
+
+/// `eval --exploit spectral` with `extra` arguments, into `out`.
+pub fn published_eval(
+    data: &std::path::Path,
+    config: &str,
+    checkpoint: &str,
+    limit: usize,
+    extra: &[&str],
+    out: &std::path::Path,
+) -> serde_json::Value {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let (config, checkpoint) = (root.join(config), root.join(checkpoint));
+    let limit = limit.to_string();
+    let mut args = vec![
+        "eval",
+        "--config",
+        s(&config),
+        "--data-dir",
+        s(data),
+        "--checkpoint",
+        s(&checkpoint),
+        "--split",
+        "val_unseen",
+        "--limit",
+        &limit,
+        "--exploit",
+        "spectral",
+        "--json",
+        "--out",
+        s(out),
+    ];
+    args.extend_from_slice(extra);
+    json(&ok(&args))
+}

@@ -96,6 +96,16 @@ pub fn stopped_at_threshold(records: &[EpisodeRecord], p: f32) -> f64 {
     100.0 * n as f64 / records.len().max(1) as f64
 }
 
+/// The % of `records` that took at least one local goal (an exploitation decision): how often
+/// the mode gate (`train.explore_gate`) opened and the policy found a goal.
+pub fn exploited_share(records: &[EpisodeRecord]) -> f64 {
+    let n = records
+        .iter()
+        .filter(|r| r.steps.iter().any(|s| s.mode == Mode::Exploit))
+        .count();
+    100.0 * n as f64 / records.len().max(1) as f64
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -132,5 +142,23 @@ mod tests {
         let two = [episode(true, stop.clone()), episode(false, stop)];
         assert_eq!(stopped_at_threshold(&two, 0.2), 50.0);
         assert_eq!(stopped_at_threshold(&[], 0.2), 0.0);
+    }
+
+    #[test]
+    fn the_exploited_share_counts_episodes_with_a_local_goal() {
+        let explore = StepRecord::explore(1, "b", 0.9, 0.0, 0.1);
+        let mut exploit = StepRecord::explore(1, "b", 0.2, 0.0, 0.1);
+        exploit.mode = Mode::Exploit;
+        exploit.target = Some("c".into());
+        exploit.goal_score = Some(0.4);
+        let eps = [
+            episode(true, explore.clone()),
+            episode(true, exploit),
+            episode(false, explore.clone()),
+            episode(true, explore),
+        ];
+        assert_eq!(exploited_share(&eps), 25.0);
+        assert_eq!(exploited_share(&eps[..1]), 0.0);
+        assert_eq!(exploited_share(&[]), 0.0);
     }
 }

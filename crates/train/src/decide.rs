@@ -173,8 +173,9 @@ impl Looper<'_> {
     }
 
     /// One row's choice (Algorithm 1): the forced stop; else, when the mode gate opens
-    /// (`P_explore < 0.5`, not right after an exploitation, not under the teacher), the
-    /// policy's local goal; else the exploration token of the drive.
+    /// (`P_explore` below `train.explore_gate`, 0.5 in the paper; not right after an
+    /// exploitation, not under the teacher), the policy's local goal; else the exploration
+    /// token of the drive.
     fn choose(&self, x: ChoiceInputs<'_>, rng: &mut ChaCha8Rng) -> Choice {
         if x.walk.forced {
             return Choice::Forced;
@@ -193,7 +194,7 @@ impl Looper<'_> {
         let gated = !matches!(self.x.opts.drive, Drive::Teacher { .. })
             && exploit != ExploitPolicy::None
             && !x.walk.after_exploit
-            && x.p_explore < 0.5;
+            && x.p_explore < self.x.opts.explore_gate;
         if gated {
             let explore: Vec<(usize, f32)> = (1..x.tokens.nodes.len())
                 .filter(|&j| x.tokens.allowed[j])

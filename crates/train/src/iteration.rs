@@ -142,6 +142,7 @@ impl ShardRun<'_> {
                 scorer: s.scorer(),
                 stop_rule: StopRule::Here,
                 stop_threshold: None,
+                explore_gate: t.explore_gate as f32,
             },
             device: &self.inner,
         };

@@ -67,6 +67,9 @@ pub struct RolloutOptions<'a> {
     /// Greedy rollouts ([`Drive::Argmax`]) also stop where the stop token's probability
     /// reaches this (evaluation's `train.stop_threshold`; `None` = the argmax alone).
     pub stop_threshold: Option<f32>,
+    /// Algorithm 1's mode gate (`train.explore_gate`): the policy's local goal replaces
+    /// exploration when `P_explore` falls below this.
+    pub explore_gate: f32,
 }
 
 /// Per episode, a mask over the `f` feature channels (see [`RolloutOptions::feature_dropout`]);

@@ -190,6 +190,7 @@ fn batched_equals_step_by_step(setup: Setup) {
             scorer: setup.scorer(),
             stop_rule: StopRule::Here,
             stop_threshold: None,
+            explore_gate: 0.5,
         },
         device: &inner,
     };

@@ -38,6 +38,11 @@ pub struct ConfigError {
     pub msg: String,
 }
 
+/// A mode gate (`train.explore_gate`) is a probability in [0, 1].
+pub fn valid_explore_gate(g: f64) -> bool {
+    (0.0..=1.0).contains(&g)
+}
+
 /// A stop threshold (`train.stop_threshold`) is a probability in (0, 1].
 pub fn valid_stop_threshold(t: f64) -> bool {
     t > 0.0 && t <= 1.0
@@ -163,6 +168,12 @@ impl RunConfig {
         if let Some(th) = t.stop_threshold.filter(|&th| !valid_stop_threshold(th)) {
             return Err(format!(
                 "train.stop_threshold = {th} must lie in (0, 1] (unset: the argmax stop)"
+            ));
+        }
+        if !valid_explore_gate(t.explore_gate) {
+            return Err(format!(
+                "train.explore_gate = {} must lie in [0, 1] (0.5: the paper's gate)",
+                t.explore_gate
             ));
         }
         if !(t.lr > 0.0 && t.lr.is_finite()) {

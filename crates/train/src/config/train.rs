@@ -78,6 +78,12 @@ pub struct TrainConfig {
     /// threshold on val_seen (`scripts/diagnose/stop_threshold.py` sweeps it from two
     /// evaluations). Training rollouts never use it.
     pub stop_threshold: Option<f64>,
+    /// The mode gate of Algorithm 1 (Sec. 3.2): a policy other than `none` takes its local goal
+    /// when `P_explore` falls below this. The paper's 0.5 by default; lower exploits only
+    /// where the mode selector is surer the agent has gone wrong (0 never exploits). Like
+    /// the stop threshold, a calibration of one head: choose it on val_seen
+    /// (`eval --explore-gate`). Student and A2C rollouts use it too.
+    pub explore_gate: f64,
     /// Teacher rollouts leave the ground-truth path at a step with this probability
     /// (mode-selector demonstrations).
     pub detour: f64,
@@ -163,6 +169,7 @@ impl Default for TrainConfig {
             exploit: ExploitPolicy::Spectral,
             stop_rule: StopRule::Here,
             stop_threshold: None,
+            explore_gate: 0.5,
             detour: 0.2,
             feature_dropout: 0.0,
             ema_decay: 0.0,

@@ -1,0 +1,122 @@
+#!/usr/bin/env python3
+"""Where an R2R agent's SPL goes: the successful episodes' extra path, split by phase.
+
+SR - SPL is the sum over successes of 1 - shortest / TL. This splits each success's walk
+into three phases and charges each its share of the loss:
+
+- **approach**: the start to the first node within 3 m of the goal (the success radius);
+  its excess over the shortest distance is detours on the way;
+- **after arrival**: from there to where the agent stopped or ran out of steps (it passed or
+  reached the goal region and walked on);
+- **stop rule**: the walk the stop rule (`best_stop`) added after the agent's last decision.
+
+It also prints the SPL of an agent that stopped at its first arrival (the same successes and
+approaches; what a perfect stop detector would buy) and how many successes ran out of steps.
+
+    meta-explore eval ... --split val_unseen --exploit none --out EVAL
+    python3 scripts/diagnose/spl_loss.py DATA EVAL val_unseen none
+
+`--json` after the arguments prints the figures as JSON instead. Metrics as
+scripts/reference/r2r_eval.py. Needs networkx.
+"""
+import json
+import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "reference"))
+import networkx as nx  # noqa: E402
+from r2r_eval import MARGIN, load_graph  # noqa: E402
+from stop_threshold import load, viewpoints  # noqa: E402
+
+
+def dedup(trajectory):
+    return [v for k, v in enumerate(trajectory) if k == 0 or trajectory[k - 1] != v]
+
+
+def length(d, path):
+    return sum(d[a][b] for a, b in zip(path[:-1], path[1:]))
+
+
+def own_walk_end(record, path, d):
+    """The index in `path` where the agent's own walk ended and the stop rule's began: the
+    whole path when the rule did not move the episode (no `ended_at`), else the start of the
+    longest shortest-path suffix after the agent's last decision (the rule walks the map's
+    shortest path; a budget can cut the agent's last planned walk short)."""
+    if not record.get("ended_at"):
+        return len(path) - 1
+    pos = 0
+    for step in record["steps"]:
+        try:
+            pos = path.index(step["viewpoint"], pos)
+        except ValueError:
+            sys.exit(f"{record['instr_id']}: decision at {step['viewpoint']} is not on its path")
+    end = path[-1]
+    return next(k for k in range(pos, len(path)) if abs(length(d, path[k:]) - d[path[k]][end]) < 1e-6)
+
+
+def main(argv):
+    as_json = "--json" in argv
+    argv = [a for a in argv if a != "--json"]
+    if len(argv) != 4:
+        sys.exit(__doc__)
+    data, folder, split, policy = argv
+    with open(os.path.join(data, "r2r", f"R2R_{split}.json")) as f:
+        items = json.load(f)
+    gt = {f"{it['path_id']}_{j}": it for it in items for j in range(len(it["instructions"]))}
+    records = load(folder, split, policy, "episodes.jsonl")
+    preds = load(folder, split, policy, "predictions.json")
+    dists = {}
+    n = len(preds)
+    sr = spl = first_spl = 0.0
+    loss = {"approach": 0.0, "after arrival": 0.0, "stop rule": 0.0}
+    metres = {k: 0.0 for k in loss}
+    budget = 0
+    for iid, p in preds.items():
+        if iid not in gt or iid not in records:
+            sys.exit(f"{iid}: not an R2R {split} instruction, or no episode record")
+        it = gt[iid]
+        if it["scan"] not in dists:
+            dists[it["scan"]] = dict(nx.all_pairs_dijkstra_path_length(load_graph(data, it["scan"])))
+        d = dists[it["scan"]]
+        path = dedup(viewpoints(p))
+        goal = it["path"][-1]
+        if d[path[-1]][goal] >= MARGIN:
+            continue
+        shortest = d[it["path"][0]][goal]
+        tl = length(d, path)
+        arrive = next(k for k, v in enumerate(path) if d[v][goal] < MARGIN)
+        decided = max(own_walk_end(records[iid], path, d), arrive)
+        parts = {
+            "approach": length(d, path[: arrive + 1]) - shortest,
+            "after arrival": length(d, path[arrive : decided + 1]),
+            "stop rule": length(d, path[decided:]),
+        }
+        sr += 1
+        s = shortest / max(tl, shortest) if max(tl, shortest) > 0 else 1.0
+        spl += s
+        approach = length(d, path[: arrive + 1])
+        first_spl += shortest / max(approach, shortest) if max(approach, shortest) > 0 else 1.0
+        budget += not records[iid]["stopped"]
+        extra = sum(max(v, 0.0) for v in parts.values())
+        for k, v in parts.items():
+            metres[k] += max(v, 0.0)
+            if extra > 0:
+                loss[k] += (1 - s) * max(v, 0.0) / extra
+    if as_json:
+        print(json.dumps({"episodes": n, "successes": int(sr), "out_of_steps": budget,
+                          "sr": 100 * sr / n, "spl": 100 * spl / n,
+                          "first_arrival_spl": 100 * first_spl / n,
+                          "spl_lost": {k: 100 * v / n for k, v in loss.items()},
+                          "extra_metres": {k: v / max(sr, 1) for k, v in metres.items()}}))
+        return
+    print(f"{split} {policy}: {n} episodes, {int(sr)} successes ({budget} of them ran out of steps)")
+    print(f"SR {100 * sr / n:.2f}, SPL {100 * spl / n:.2f}: {100 * (sr - spl) / n:.2f} SPL lost to path length")
+    print("| phase | extra metres per success | SPL lost |")
+    print("|---|---:|---:|")
+    for k in loss:
+        print(f"| {k} | {metres[k] / max(sr, 1):.2f} | {100 * loss[k] / n:.2f} |")
+    print(f"Stopping at the first arrival instead: SPL {100 * first_spl / n:.2f} at the same SR")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
