@@ -146,6 +146,28 @@ finetune checkpoints/experiments r2r_match_stopw1
 finetune checkpoints/experiments r2r_match_envdrop5
 finetune checkpoints/published r2r_match_envdrop_long 0.2
 
+# The mode gate (docs/RESULTS.md "The mode gate"): `spectral` on val_seen at five gates, with
+# and without the stop threshold; val_unseen at the gates given; where the successes' SPL goes.
+gate() {
+    local dir=$1 agent=$2 th g
+    shift 2
+    for th in none 0.2; do
+        for g in 0.5 0.3 0.2 0.1 0.05; do
+            "$BIN" eval --config "$dir/$agent/run-config.toml" --data-dir "$DATA" \
+                --checkpoint "$dir/$agent/agent.safetensors" --split val_seen --exploit spectral \
+                --stop-threshold "$th" --explore-gate "$g" --out "$OUT/gate/$agent.val_seen.$th.$g"
+        done
+        for g in "$@"; do
+            "$BIN" eval --config "$dir/$agent/run-config.toml" --data-dir "$DATA" \
+                --checkpoint "$dir/$agent/agent.safetensors" --split val_unseen --exploit spectral \
+                --stop-threshold "$th" --explore-gate "$g" --out "$OUT/gate/$agent.val_unseen.$th.$g"
+            python3 scripts/diagnose/spl_loss.py "$DATA" "$OUT/gate/$agent.val_unseen.$th.$g" \
+                val_unseen spectral > "$OUT/gate/$agent.val_unseen.$th.$g.spl.md"
+        done
+    done
+}
+gate checkpoints/published r2r_match_envdrop_long 0.05 0.1
+
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").
 "$BIN" eval --config checkpoints/published/reverie_match_ema/run-config.toml --data-dir "$DATA" \

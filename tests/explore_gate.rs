@@ -16,19 +16,8 @@ fn eval(cfg: &str, ck: &Path, out: &Path, policy: &str, extra: &[&str]) -> (Valu
     args.extend(["--out", s(out)]);
     args.extend(extra);
     let entry = json(&ok(&args))[0].clone();
-    let text =
-        std::fs::read_to_string(out.join(format!("val_unseen.{policy}.episodes.jsonl"))).unwrap();
-    (entry, text.lines().map(json).collect())
-}
-
-/// The `P_explore` of every exploitation decision in `records`.
-fn exploit_p(records: &[Value]) -> Vec<f64> {
-    records
-        .iter()
-        .flat_map(|r| r["steps"].as_array().unwrap().clone())
-        .filter(|st| st["mode"] == "exploit")
-        .map(|st| st["p_explore"].as_f64().unwrap())
-        .collect()
+    let records = episode_records(&out.join(format!("val_unseen.{policy}.episodes.jsonl")));
+    (entry, records)
 }
 
 fn exploited(records: &[Value]) -> f64 {

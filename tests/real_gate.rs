@@ -9,21 +9,18 @@ use serde_json::Value;
 const CONFIG: &str = "checkpoints/published/r2r_match_envdrop_long/run-config.toml";
 const CHECKPOINT: &str = "checkpoints/published/r2r_match_envdrop_long/agent.safetensors";
 
-/// Measured with `--explore-gate 0.05 --stop-threshold 0.2` on the test's 48 episodes.
+/// Measured with this test's command, `--explore-gate 0.05 --stop-threshold 0.2` on its 48
+/// episodes (`published_eval`: `eval --split val_unseen --limit 48 --exploit spectral`).
 const GATE_METRICS: &[(&str, f64)] = &[
     ("sr", 52.083333333333336),
     ("spl", 40.80708598150192),
     ("tl", 15.055150984107833),
 ];
 
-fn exploit_p(out: &std::path::Path) -> Vec<f64> {
-    let text = std::fs::read_to_string(out.join("val_unseen.spectral.episodes.jsonl")).unwrap();
-    text.lines()
-        .map(json)
-        .flat_map(|r| r["steps"].as_array().unwrap().clone())
-        .filter(|st| st["mode"] == "exploit")
-        .map(|st| st["p_explore"].as_f64().unwrap())
-        .collect()
+fn exploit_p_of(out: &std::path::Path) -> Vec<f64> {
+    exploit_p(&episode_records(
+        &out.join("val_unseen.spectral.episodes.jsonl"),
+    ))
 }
 
 #[test]
@@ -41,7 +38,7 @@ fn the_mode_gate_on_real_data_and_where_the_spl_goes() {
     let (low, low_dir) = eval("0.05");
     let (closed, closed_dir) = eval("0");
     assert_eq!(closed["exploited"], 0.0);
-    assert!(exploit_p(closed_dir.path()).is_empty());
+    assert!(exploit_p_of(closed_dir.path()).is_empty());
     let (e_paper, e_low) = (
         paper["exploited"].as_f64().unwrap(),
         low["exploited"].as_f64().unwrap(),
@@ -50,13 +47,13 @@ fn the_mode_gate_on_real_data_and_where_the_spl_goes() {
         e_low < e_paper,
         "a lower gate exploits in fewer episodes: {e_low} vs {e_paper}"
     );
-    assert!(exploit_p(paper_dir.path()).iter().all(|&p| p < 0.5));
-    let low_p = exploit_p(low_dir.path());
-    assert!(!low_p.is_empty() && low_p.iter().all(|&p| p < 0.05), "{low_p:?}");
-    for &(k, want) in GATE_METRICS {
-        let got = low["metrics"][k].as_f64().unwrap();
-        assert!((got - want).abs() < 1e-6, "gate 0.05 {k}: {got} vs {want}");
-    }
+    assert!(exploit_p_of(paper_dir.path()).iter().all(|&p| p < 0.5));
+    let low_p = exploit_p_of(low_dir.path());
+    assert!(
+        !low_p.is_empty() && low_p.iter().all(|&p| p < 0.05),
+        "{low_p:?}"
+    );
+    assert_metrics("gate 0.05", &low["metrics"], GATE_METRICS);
 
     // spl_loss.py scores the same SR and SPL, and its phases add up to what the paths cost.
     if !python_has("networkx") {
@@ -66,12 +63,21 @@ fn the_mode_gate_on_real_data_and_where_the_spl_goes() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let o = std::process::Command::new("python3")
         .arg(root.join("scripts/diagnose/spl_loss.py"))
-        .args([s(&data), s(low_dir.path()), "val_unseen", "spectral", "--json"])
+        .args([
+            s(&data),
+            s(low_dir.path()),
+            "val_unseen",
+            "spectral",
+            "--json",
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let split = json(&String::from_utf8_lossy(&o.stdout));
-    let (sr, spl) = (split["sr"].as_f64().unwrap(), split["spl"].as_f64().unwrap());
+    let (sr, spl) = (
+        split["sr"].as_f64().unwrap(),
+        split["spl"].as_f64().unwrap(),
+    );
     assert!((sr - low["metrics"]["sr"].as_f64().unwrap()).abs() < 1e-6);
     assert!((spl - low["metrics"]["spl"].as_f64().unwrap()).abs() < 1e-6);
     let lost: f64 = split["spl_lost"]
@@ -81,5 +87,8 @@ fn the_mode_gate_on_real_data_and_where_the_spl_goes() {
         .map(|v| v.as_f64().unwrap())
         .sum();
     assert!((lost - (sr - spl)).abs() < 1e-6, "{split}");
-    assert!(split["first_arrival_spl"].as_f64().unwrap() >= spl, "{split}");
+    assert!(
+        split["first_arrival_spl"].as_f64().unwrap() >= spl,
+        "{split}"
+    );
 }

@@ -290,6 +290,24 @@ fn the_published_r2r_match_envdrop_long_checkpoint_reproduces_its_numbers() {
     );
 }
 
+/// `r2r_match_envdrop_long` trained 3,000 iterations more (docs/RESULTS.md, "The mode gate"),
+/// its average at 1,500, with the gate (0.1) and the stop threshold (0.2) chosen on val_seen.
+#[test]
+fn the_published_r2r_match_envdrop_long2_checkpoint_reproduces_its_numbers() {
+    published_reproduces_with(
+        "checkpoints/published/r2r_match_envdrop_long2/run-config.toml",
+        "checkpoints/published/r2r_match_envdrop_long2/agent.safetensors",
+        48,
+        &["--stop-threshold", "0.2", "--explore-gate", "0.1"],
+        &[
+            ("sr", 54.166666666666664),
+            ("spl", 42.816000765562755),
+            ("ndtw", 52.363619391230095),
+            ("tl", 13.134892208627472),
+        ],
+    );
+}
+
 #[test]
 fn the_published_reverie_match_checkpoint_reproduces_its_numbers() {
     published_reproduces(
@@ -428,16 +446,6 @@ fn best_stop_ends_at_the_most_confident_stop_on_real_data() {
         walked_back += 1;
     }
     assert!(walked_back > 0, "no episode walked back");
-}
-
-fn assert_metrics(checkpoint: &str, got: &serde_json::Value, want: &[(&str, f64)]) {
-    for &(k, w) in want {
-        let v = got[k].as_f64().unwrap();
-        assert!(
-            (v - w).abs() < 1e-6,
-            "{checkpoint} {k}: {v} vs published {w}"
-        );
-    }
 }
 
 /// `--stop-threshold` on the EMA agent: an episode ends at its first decision whose stop

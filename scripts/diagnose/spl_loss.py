@@ -8,7 +8,12 @@ into three phases and charges each its share of the loss:
   its excess over the shortest distance is detours on the way;
 - **after arrival**: from there to where the agent stopped or ran out of steps (it passed or
   reached the goal region and walked on);
-- **stop rule**: the walk the stop rule (`best_stop`) added after the agent's last decision.
+- **stop rule**: the walk the stop rule (`best_stop`, `best_progress`) added after the agent
+  stopped or ran out of steps.
+
+A negative approach (the first node within 3 m is nearer the start than the goal) counts as
+none, so the extra metres can add up to more than TL minus the shortest distance; the SPL
+shares always add up to SR - SPL.
 
 It also prints the SPL of an agent that stopped at its first arrival (the same successes and
 approaches; what a perfect stop detector would buy) and how many successes ran out of steps.
@@ -37,21 +42,14 @@ def length(d, path):
     return sum(d[a][b] for a, b in zip(path[:-1], path[1:]))
 
 
-def own_walk_end(record, path, d):
-    """The index in `path` where the agent's own walk ended and the stop rule's began: the
-    whole path when the rule did not move the episode (no `ended_at`), else the start of the
-    longest shortest-path suffix after the agent's last decision (the rule walks the map's
-    shortest path; a budget can cut the agent's last planned walk short)."""
-    if not record.get("ended_at"):
-        return len(path) - 1
-    pos = 0
-    for step in record["steps"]:
-        try:
-            pos = path.index(step["viewpoint"], pos)
-        except ValueError:
-            sys.exit(f"{record['instr_id']}: decision at {step['viewpoint']} is not on its path")
-    end = path[-1]
-    return next(k for k in range(pos, len(path)) if abs(length(d, path[k:]) - d[path[k]][end]) < 1e-6)
+def own_walk_end(record, path):
+    """The index in `path` where the agent's own walk ended and the stop rule's began. Every
+    move of the agent's own counts toward the budget (`counted_moves`; not so under `jump`,
+    refused) and the stop rule's walk does not, so it begins after `counted_moves` moves."""
+    end = record["counted_moves"]
+    if end > len(path) - 1 or (not record.get("ended_at") and end != len(path) - 1):
+        sys.exit(f"{record['instr_id']}: {end} counted moves on a path of {len(path) - 1}")
+    return end
 
 
 def main(argv):
@@ -60,6 +58,8 @@ def main(argv):
     if len(argv) != 4:
         sys.exit(__doc__)
     data, folder, split, policy = argv
+    if policy == "jump":
+        sys.exit("jump: its moves do not count toward the budget, so its walks cannot be split")
     with open(os.path.join(data, "r2r", f"R2R_{split}.json")) as f:
         items = json.load(f)
     gt = {f"{it['path_id']}_{j}": it for it in items for j in range(len(it["instructions"]))}
@@ -85,11 +85,13 @@ def main(argv):
         shortest = d[it["path"][0]][goal]
         tl = length(d, path)
         arrive = next(k for k, v in enumerate(path) if d[v][goal] < MARGIN)
-        decided = max(own_walk_end(records[iid], path, d), arrive)
+        own = own_walk_end(records[iid], path)
+        # An arrival only on the stop rule's walk back leaves no "after arrival" phase.
+        reached = min(arrive, own)
         parts = {
-            "approach": length(d, path[: arrive + 1]) - shortest,
-            "after arrival": length(d, path[arrive : decided + 1]),
-            "stop rule": length(d, path[decided:]),
+            "approach": length(d, path[: reached + 1]) - shortest,
+            "after arrival": length(d, path[reached : own + 1]) if arrive <= own else 0.0,
+            "stop rule": length(d, path[own:]),
         }
         sr += 1
         s = shortest / max(tl, shortest) if max(tl, shortest) > 0 else 1.0

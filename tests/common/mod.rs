@@ -198,3 +198,31 @@ pub fn published_eval(
     args.extend_from_slice(extra);
     json(&ok(&args))
 }
+
+/// Asserts that each metric of `got` equals its `want` value (to 1e-6): a reproduction of
+/// published numbers.
+pub fn assert_metrics(checkpoint: &str, got: &serde_json::Value, want: &[(&str, f64)]) {
+    for &(k, w) in want {
+        let v = got[k].as_f64().unwrap();
+        assert!(
+            (v - w).abs() < 1e-6,
+            "{checkpoint} {k}: {v} vs published {w}"
+        );
+    }
+}
+
+/// The episode records of an `eval` output (`<split>.<policy>.episodes.jsonl`).
+pub fn episode_records(path: &Path) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(path).unwrap();
+    text.lines().map(json).collect()
+}
+
+/// The `P_explore` of every exploitation decision in `records`.
+pub fn exploit_p(records: &[serde_json::Value]) -> Vec<f64> {
+    records
+        .iter()
+        .flat_map(|r| r["steps"].as_array().unwrap().clone())
+        .filter(|st| st["mode"] == "exploit")
+        .map(|st| st["p_explore"].as_f64().unwrap())
+        .collect()
+}

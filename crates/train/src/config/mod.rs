@@ -237,6 +237,8 @@ mod tests {
             ("[train.loss]\nil_stop = -1.0\n", "train.loss.il_stop"),
             ("[train.loss]\nmode = nan\n", "train.loss.mode"),
             ("[train.student_loss]\nil = -0.5\n", "train.student_loss.il"),
+            ("[train]\nexplore_gate = nan\n", "train.explore_gate"),
+            ("[train]\nexplore_gate = 1.5\n", "train.explore_gate"),
         ] {
             let e = parse(text).unwrap_err().to_string();
             assert!(e.contains(key), "{text}: {e}");

@@ -80,9 +80,10 @@ pub struct TrainConfig {
     pub stop_threshold: Option<f64>,
     /// The mode gate of Algorithm 1 (Sec. 3.2): a policy other than `none` takes its local goal
     /// when `P_explore` falls below this. The paper's 0.5 by default; lower exploits only
-    /// where the mode selector is surer the agent has gone wrong (0 never exploits). Like
-    /// the stop threshold, a calibration of one head: choose it on val_seen
-    /// (`eval --explore-gate`). Student and A2C rollouts use it too.
+    /// where the mode selector is surer the agent has gone wrong (0 never exploits). It
+    /// calibrates one head, as the stop threshold does, and is chosen on val_seen the same way
+    /// (`eval --explore-gate`); unlike the threshold it also applies to the student and A2C
+    /// rollouts of training, so a run trains with the gate it sets.
     pub explore_gate: f64,
     /// Teacher rollouts leave the ground-truth path at a step with this probability
     /// (mode-selector demonstrations).
