@@ -168,6 +168,31 @@ gate() {
 }
 gate checkpoints/published r2r_match_envdrop_long 0.05 0.1
 
+# The third dropout leg at the gate chosen on val_seen (docs/RESULTS.md "A third dropout leg"),
+# its gate sweep, the threshold sweep at that gate, and A2C from its start.
+for th in none 0.2; do
+    "$BIN" eval --config checkpoints/published/r2r_match_envdrop_long2/run-config.toml --data-dir "$DATA" \
+        --checkpoint checkpoints/published/r2r_match_envdrop_long2/agent.safetensors \
+        --split val_seen,val_unseen --exploit none,spectral --blind --explore-gate 0.1 \
+        --stop-threshold "$th" --out "$OUT/gate/r2r_match_envdrop_long2.$th"
+    python3 scripts/diagnose/spl_loss.py "$DATA" "$OUT/gate/r2r_match_envdrop_long2.$th" \
+        val_unseen spectral > "$OUT/gate/r2r_match_envdrop_long2.$th.spl.md"
+done
+gate checkpoints/published r2r_match_envdrop_long2 0.5
+"$BIN" eval --config checkpoints/published/r2r_match_envdrop_long2/run-config.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/r2r_match_envdrop_long2/agent.safetensors \
+    --split val_seen --exploit spectral --explore-gate 0.1 --stop-rule here \
+    --out "$OUT/gate/r2r_match_envdrop_long2.here"
+python3 scripts/diagnose/stop_threshold.py "$DATA" "$OUT/gate/r2r_match_envdrop_long2.here" \
+    "$OUT/gate/r2r_match_envdrop_long2.none" val_seen spectral 0.5,0.4,0.3,0.25,0.2,0.15 \
+    > "$OUT/gate/r2r_match_envdrop_long2.val_seen.spectral.md"
+for th in none 0.2; do
+    "$BIN" eval --config checkpoints/experiments/r2r_match_envdrop_a2c/run-config.toml --data-dir "$DATA" \
+        --checkpoint checkpoints/experiments/r2r_match_envdrop_a2c/agent.safetensors \
+        --split val_seen,val_unseen --exploit none,spectral --explore-gate 0.05 \
+        --stop-threshold "$th" --out "$OUT/gate/r2r_match_envdrop_a2c.$th"
+done
+
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").
 "$BIN" eval --config checkpoints/published/reverie_match_ema/run-config.toml --data-dir "$DATA" \
