@@ -9,7 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use me_env::features::FeatureSource;
 use me_env::io::write_atomic;
 use me_report::record::{exploited_share, stopped_at_threshold};
-use me_train::config::{valid_explore_gate, valid_stop_threshold};
+use me_train::config::{valid_explore_gate, valid_stop_threshold, PAPER_EXPLORE_GATE};
 use me_train::evaluate::Evaluator;
 use me_train::exploit::ExploitPolicy;
 use me_train::language::WordCache;
@@ -185,9 +185,9 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
             "\nStop threshold: {t} (the agent also stops where its stop probability reaches it).\n"
         ));
     }
-    if setup.config.train.explore_gate != 0.5 {
+    if setup.config.train.explore_gate != PAPER_EXPLORE_GATE {
         md.push_str(&format!(
-            "\nExplore gate: {} (the policies exploit where P_explore falls below it; the paper's is 0.5).\n",
+            "\nExplore gate: {} (the policies exploit where P_explore falls below it; the paper's is {PAPER_EXPLORE_GATE}).\n",
             setup.config.train.explore_gate
         ));
     }

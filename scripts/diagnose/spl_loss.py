@@ -25,21 +25,9 @@ approaches; what a perfect stop detector would buy) and how many successes ran o
 scripts/reference/r2r_eval.py. Needs networkx.
 """
 import json
-import os
 import sys
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "reference"))
-import networkx as nx  # noqa: E402
-from r2r_eval import MARGIN, load_graph  # noqa: E402
-from stop_threshold import load, viewpoints  # noqa: E402
-
-
-def dedup(trajectory):
-    return [v for k, v in enumerate(trajectory) if k == 0 or trajectory[k - 1] != v]
-
-
-def length(d, path):
-    return sum(d[a][b] for a, b in zip(path[:-1], path[1:]))
+from r2r_episodes import MARGIN, Distances, dedup, instructions, length, load, spl_of, viewpoints
 
 
 def own_walk_end(record, path):
@@ -60,12 +48,10 @@ def main(argv):
     data, folder, split, policy = argv
     if policy == "jump":
         sys.exit("jump: its moves do not count toward the budget, so its walks cannot be split")
-    with open(os.path.join(data, "r2r", f"R2R_{split}.json")) as f:
-        items = json.load(f)
-    gt = {f"{it['path_id']}_{j}": it for it in items for j in range(len(it["instructions"]))}
+    gt = instructions(data, split)
     records = load(folder, split, policy, "episodes.jsonl")
     preds = load(folder, split, policy, "predictions.json")
-    dists = {}
+    dists = Distances(data)
     n = len(preds)
     sr = spl = first_spl = 0.0
     loss = {"approach": 0.0, "after arrival": 0.0, "stop rule": 0.0}
@@ -75,9 +61,7 @@ def main(argv):
         if iid not in gt or iid not in records:
             sys.exit(f"{iid}: not an R2R {split} instruction, or no episode record")
         it = gt[iid]
-        if it["scan"] not in dists:
-            dists[it["scan"]] = dict(nx.all_pairs_dijkstra_path_length(load_graph(data, it["scan"])))
-        d = dists[it["scan"]]
+        d = dists(it["scan"])
         path = dedup(viewpoints(p))
         goal = it["path"][-1]
         if d[path[-1]][goal] >= MARGIN:
@@ -94,10 +78,9 @@ def main(argv):
             "stop rule": length(d, path[own:]),
         }
         sr += 1
-        s = shortest / max(tl, shortest) if max(tl, shortest) > 0 else 1.0
+        s = spl_of(True, shortest, tl)
         spl += s
-        approach = length(d, path[: arrive + 1])
-        first_spl += shortest / max(approach, shortest) if max(approach, shortest) > 0 else 1.0
+        first_spl += spl_of(True, shortest, length(d, path[: arrive + 1]))
         budget += not records[iid]["stopped"]
         extra = sum(max(v, 0.0) for v in parts.values())
         for k, v in parts.items():

@@ -20,29 +20,11 @@ Exact for the deterministic policies only: under `random` the episodes of a batc
 random generator, so an episode that stops earlier changes the others' draws.
 """
 import json
-import os
 import sys
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "reference"))
-import networkx as nx  # noqa: E402
-from r2r_eval import MARGIN, load_graph  # noqa: E402
+from r2r_episodes import MARGIN, Distances, dedup, instructions, length, load, spl_of, viewpoints
 
 DEFAULT = [0.5, 0.4, 0.3, 0.25, 0.2, 0.15, 0.1]
-
-
-def load(folder, split, policy, kind):
-    path = os.path.join(folder, f"{split}.{policy}.{kind}")
-    try:
-        with open(path) as f:
-            if kind.endswith(".jsonl"):
-                return {r["instr_id"]: r for r in map(json.loads, filter(str.strip, f))}
-            return {p["instr_id"]: p for p in json.load(f)}
-    except (OSError, ValueError, KeyError) as e:
-        sys.exit(f"{path}: {e}")
-
-
-def viewpoints(prediction):
-    return [t[0] for t in prediction["trajectory"]]
 
 
 def cut(record, trajectory, threshold):
@@ -67,28 +49,22 @@ def main(argv):
     thresholds = [float(t) for t in argv[5].split(",")] if len(argv) == 6 else DEFAULT
     if policy == "random":
         sys.exit("random: its episodes share one random generator, so a threshold changes the other episodes too")
-    with open(os.path.join(data, "r2r", f"R2R_{split}.json")) as f:
-        items = json.load(f)
-    gt = {f"{it['path_id']}_{j}": it for it in items for j in range(len(it["instructions"]))}
+    gt = instructions(data, split)
     records = load(here_dir, split, policy, "episodes.jsonl")
     here = load(here_dir, split, policy, "predictions.json")
     ruled = load(rule_dir, split, policy, "predictions.json")
-    dists = {}
+    dists = Distances(data)
 
     def score(iid, trajectory):
         if iid not in gt:
             sys.exit(f"{iid}: not an R2R {split} instruction")
         it = gt[iid]
-        if it["scan"] not in dists:
-            dists[it["scan"]] = dict(nx.all_pairs_dijkstra_path_length(load_graph(data, it["scan"])))
-        d = dists[it["scan"]]
-        path = [v for k, v in enumerate(trajectory) if k == 0 or trajectory[k - 1] != v]
+        d = dists(it["scan"])
+        path = dedup(trajectory)
         goal = it["path"][-1]
-        tl = sum(d[a][b] for a, b in zip(path[:-1], path[1:]))
+        tl = length(d, path)
         success = d[path[-1]][goal] < MARGIN
-        shortest = d[it["path"][0]][goal]
-        spl = float(success) * shortest / max(tl, shortest) if max(tl, shortest) > 0 else float(success)
-        return success, spl, tl
+        return success, spl_of(success, d[it["path"][0]][goal], tl), tl
 
     rows = []
     for th in thresholds:

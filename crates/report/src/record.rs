@@ -89,21 +89,22 @@ impl EpisodeRecord {
     }
 }
 
+/// The % of `records` for which `pred` holds (0 for none).
+fn percent(records: &[EpisodeRecord], pred: impl Fn(&EpisodeRecord) -> bool) -> f64 {
+    let n = records.iter().filter(|r| pred(r)).count();
+    100.0 * n as f64 / records.len().max(1) as f64
+}
+
 /// With a stop threshold `p`, the % of `records` that [`EpisodeRecord::stopped_with`] `p`: the
 /// threshold's stops and the argmax stops that also reached it.
 pub fn stopped_at_threshold(records: &[EpisodeRecord], p: f32) -> f64 {
-    let n = records.iter().filter(|r| r.stopped_with(p)).count();
-    100.0 * n as f64 / records.len().max(1) as f64
+    percent(records, |r| r.stopped_with(p))
 }
 
 /// The % of `records` that took at least one local goal (an exploitation decision): how often
 /// the mode gate (`train.explore_gate`) opened and the policy found a goal.
 pub fn exploited_share(records: &[EpisodeRecord]) -> f64 {
-    let n = records
-        .iter()
-        .filter(|r| r.steps.iter().any(|s| s.mode == Mode::Exploit))
-        .count();
-    100.0 * n as f64 / records.len().max(1) as f64
+    percent(records, |r| r.steps.iter().any(|s| s.mode == Mode::Exploit))
 }
 
 #[cfg(test)]

@@ -8,7 +8,7 @@ mod train;
 
 pub use data::{DataConfig, FeatureKind, WorldKind};
 pub use model::{ModelConfig, ModelSize};
-pub use train::{LossWeights, TrainConfig};
+pub use train::{LossWeights, TrainConfig, PAPER_EXPLORE_GATE};
 
 use crate::exploit::ExploitPolicy;
 use me_sos::SosConfig;

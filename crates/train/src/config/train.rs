@@ -22,6 +22,9 @@ pub struct LossWeights {
     pub og: f64,
 }
 
+/// Algorithm 1's mode gate as the paper sets it (Sec. 3.2): exploit where `P_explore < 0.5`.
+pub const PAPER_EXPLORE_GATE: f64 = 0.5;
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
@@ -170,7 +173,7 @@ impl Default for TrainConfig {
             exploit: ExploitPolicy::Spectral,
             stop_rule: StopRule::Here,
             stop_threshold: None,
-            explore_gate: 0.5,
+            explore_gate: PAPER_EXPLORE_GATE,
             detour: 0.2,
             feature_dropout: 0.0,
             ema_decay: 0.0,
