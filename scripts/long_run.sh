@@ -6,7 +6,8 @@
 # Trains CONFIG into the run folder RUN, LEG iterations at a time (default 500). After each
 # leg it copies RUN/export/ (the weights without a frozen MiniLM, progress.json with the
 # iteration count and the wall time, metrics.jsonl, run-config.toml and, with train.ema_decay,
-# the weight average ema.safetensors; a few MB) to KEEP, a
+# the weight average ema.safetensors, and best.safetensors, the run's best.bpk; a few MB
+# each, and git stores a file identical to another once) to KEEP, a
 # folder meant to be committed (e.g. checkpoints/experiments/NAME); with COMMIT=1 it also
 # commits KEEP. A restart continues from RUN's last checkpoint with the optimiser state when
 # RUN exists, else (a new machine) from KEEP's export with a fresh optimiser. Run it in the
@@ -18,7 +19,7 @@
 # The data folder comes from METAEXPLORE_DATA (or DATA_DIR); the binary from BIN (default:
 # target/release/meta-explore, built when missing).
 set -eu
-[ $# -ge 3 ] || { sed -n '2,21p' "$0"; exit 2; }
+[ $# -ge 3 ] || { sed -n '2,20p' "$0"; exit 2; }
 CONFIG=$1 RUN=$2 KEEP=$3 LEG=${4:-500}
 BIN=${BIN:-target/release/meta-explore}
 [ -x "$BIN" ] || cargo build --release

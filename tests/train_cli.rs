@@ -413,6 +413,72 @@ fn a_run_continues_from_its_export_on_another_machine() {
     );
 }
 
+/// The run's best weights travel with its export: on the other machine `best.bpk` is the
+/// best the run chose before the move, even when no later validation beats it.
+#[test]
+fn the_best_weights_travel_with_the_export() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tiny_config(dir.path(), "");
+    let first = dir.path().join("first");
+    run_ok(&[
+        "train",
+        "--config",
+        &cfg,
+        "--out",
+        s(&first),
+        "--stop-after",
+        "2",
+    ]);
+    let export = first.join("export");
+    let progress = json(&std::fs::read_to_string(export.join("progress.json")).unwrap());
+    assert_eq!(progress["best_iter"], 2, "{progress}");
+    let best = tensor_bytes(&export.join("best.safetensors"));
+    let mine = first.join("mine.safetensors");
+    let checkpoint = s(&first.join("best.bpk")).to_string();
+    run_ok(&["export", "--checkpoint", &checkpoint, "--out", s(&mine)]);
+    assert!(
+        best == tensor_bytes(&mine),
+        "export/best.safetensors is best.bpk"
+    );
+    let keep = dir.path().join("keep");
+    std::fs::create_dir_all(&keep).unwrap();
+    for e in std::fs::read_dir(&export).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), keep.join(e.file_name())).unwrap();
+    }
+    std::fs::remove_dir_all(&first).unwrap();
+    // One more iteration, which ends short of a checkpoint: no validation, no new best.
+    let second = dir.path().join("second");
+    run_ok(&[
+        "train",
+        "--config",
+        &cfg,
+        "--out",
+        s(&second),
+        "--resume-from",
+        s(&keep),
+        "--stop-after",
+        "3",
+    ]);
+    let state = json(&std::fs::read_to_string(second.join("state.json")).unwrap());
+    assert_eq!(
+        (&state["iter"], &state["best_iter"]),
+        (&3.into(), &2.into())
+    );
+    let again = dir.path().join("again.safetensors");
+    let checkpoint = s(&second.join("best.bpk")).to_string();
+    run_ok(&["export", "--checkpoint", &checkpoint, "--out", s(&again)]);
+    assert!(best == tensor_bytes(&again), "best.bpk after the move");
+    assert!(
+        best == tensor_bytes(&second.join("export/best.safetensors")),
+        "the new export keeps the best"
+    );
+    assert!(
+        best != tensor_bytes(&second.join("export/agent.safetensors")),
+        "the latest weights moved on"
+    );
+}
+
 /// `scripts/long_run.sh` trains in legs and keeps each leg's export; run again, it finds the
 /// schedule done.
 #[test]

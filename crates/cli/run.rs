@@ -43,9 +43,10 @@ pub struct TrainArgs {
     #[arg(long, conflicts_with = "resume_from")]
     pub resume: bool,
     /// Start an empty run folder from an export folder of the run: the `export/` every
-    /// checkpoint refreshes (weights without a frozen MiniLM, `progress.json`, `metrics.jsonl`,
-    /// `run-config.toml`), e.g. committed from another machine. The iteration count, the log
-    /// and the wall time carry on; the optimiser starts afresh.
+    /// checkpoint refreshes (weights without a frozen MiniLM, the average, the best weights as
+    /// `best.safetensors`, `progress.json`, `metrics.jsonl`, `run-config.toml`), e.g.
+    /// committed from another machine. The iteration count, the log, the wall time and
+    /// `best.bpk` carry on; the optimiser starts afresh.
     #[arg(long, value_name = "DIR")]
     pub resume_from: Option<PathBuf>,
     /// Checkpoint and exit after this many iterations (time-boxed sessions; `--resume` later

@@ -47,6 +47,20 @@ impl RunState {
     }
 }
 
+/// The weight average's file in an export folder.
+pub const EMA_EXPORT: &str = "ema.safetensors";
+/// The best weights' file in an export folder (`best.bpk` as safetensors).
+pub const BEST_EXPORT: &str = "best.safetensors";
+
+/// The weights [`RunDir::save_export`] writes: the latest, the average (with
+/// `train.ema_decay`) and, when this checkpoint set a new best, the best.
+#[derive(Clone, Copy)]
+pub struct ExportWeights<'a> {
+    pub latest: &'a Agent,
+    pub average: Option<&'a Agent>,
+    pub best: Option<&'a Agent>,
+}
+
 pub struct RunDir {
     pub root: PathBuf,
 }
@@ -143,22 +157,29 @@ impl RunDir {
 
     /// Writes `export/`, the part of the run worth committing: the weights as safetensors
     /// (with the language tensors `language` keeps), `progress.json` (the
-    /// state), `metrics.jsonl`, `run-config.toml` and, with `train.ema_decay`, the weight
-    /// average as `ema.safetensors`. A run on another machine continues from it
-    /// (`train --resume-from`), without the optimiser state.
+    /// state), `metrics.jsonl`, `run-config.toml`, with `train.ema_decay` the weight
+    /// average as `ema.safetensors`, and `best.safetensors`, the weights `best.bpk` holds:
+    /// `weights.best` is `Some` when this checkpoint set a new best, and an older best's file
+    /// stays. A run on another machine continues from it (`train --resume-from`), without the
+    /// optimiser state.
     pub fn save_export(
         &self,
-        agent: &Agent,
+        weights: ExportWeights<'_>,
         config: &AgentConfig,
         state: &RunState,
         language: LanguageKept,
-        ema: Option<&Agent>,
     ) -> Result<()> {
         let dir = self.path("export");
         std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
-        save_safetensors_with(agent, config, &dir.join("agent.safetensors"), language)?;
-        if let Some(ema) = ema {
-            save_safetensors_with(ema, config, &dir.join("ema.safetensors"), language)?;
+        let files = [
+            (Some(weights.latest), "agent.safetensors"),
+            (weights.average, EMA_EXPORT),
+            (weights.best, BEST_EXPORT),
+        ];
+        for (agent, name) in files {
+            if let Some(agent) = agent {
+                save_safetensors_with(agent, config, &dir.join(name), language)?;
+            }
         }
         for (from, to) in [
             ("metrics.jsonl", "metrics.jsonl"),
@@ -177,13 +198,24 @@ impl RunDir {
     }
 
     /// Starts this (empty) run folder from an export folder `from` ([`RunDir::save_export`]):
-    /// its weights into `agent`, its log cut back to its iteration. Returns its state; the
-    /// optimiser starts afresh.
+    /// its best weights as `best.bpk` (and kept in the new export), its weights into `agent`,
+    /// its log cut back to its iteration. Returns its state; the optimiser starts afresh.
     pub fn adopt_export(&self, from: &Path, agent: &mut Agent) -> Result<RunState> {
         let p = from.join("progress.json");
         let text = std::fs::read_to_string(&p).map_err(io_err(&p))?;
         let state: RunState = serde_json::from_str(&text)
             .map_err(|e| TrainError::Invalid(format!("{}: {e}", p.display())))?;
+        let best = from.join(BEST_EXPORT);
+        if best.exists() {
+            // The run's best so far travels with it: a later checkpoint that does not beat
+            // it leaves `best.bpk` what the run chose.
+            load_weights(agent, &best)?;
+            self.save_best(agent)?;
+            let dir = self.path("export");
+            std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+            let bytes = std::fs::read(&best).map_err(io_err(&best))?;
+            write_atomic(&dir.join(BEST_EXPORT), &bytes)?;
+        }
         load_weights(agent, &from.join("agent.safetensors"))?;
         let log = from.join("metrics.jsonl");
         let bytes = std::fs::read(&log).map_err(io_err(&log))?;

@@ -86,7 +86,7 @@ impl Ema {
         decay: f64,
     ) -> Result<Ema> {
         let mut ema = Ema::new(agent, decay);
-        let saved = |dir: &std::path::Path| dir.join("ema.safetensors");
+        let saved = |dir: &std::path::Path| dir.join(crate::checkpoint::EMA_EXPORT);
         let loaded = match (start, &state.ema) {
             (Start::Resume, Some(name)) => {
                 load_checkpoint(&mut ema.agent, &run.path(name))?;

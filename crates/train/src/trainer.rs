@@ -12,7 +12,7 @@
 //! masks, from seeds derived from (`seed`, `i`, worker) only, so a resumed run repeats an
 //! uninterrupted one with the same `train.workers`.
 
-use crate::checkpoint::{append, truncate_log, RunDir, RunState};
+use crate::checkpoint::{append, truncate_log, ExportWeights, RunDir, RunState};
 use crate::config::{ModelSize, RunConfig};
 use crate::ema::Ema;
 use crate::error::{Result, TrainError};
@@ -355,7 +355,13 @@ pub fn train(
             state.seconds = seconds_before + started.elapsed().as_secs_f64();
             let avg = ema.as_ref().map(|e| &e.agent);
             run.save(&agent, &optim, &state, avg)?;
-            run.save_export(&agent, &setup.agent, &state, exported_language(c), avg)?;
+            let weights = ExportWeights {
+                latest: &agent,
+                average: avg,
+                // Only a validation at `done` sets the best to `done`.
+                best: (state.best_iter == Some(done)).then_some(judged),
+            };
+            run.save_export(weights, &setup.agent, &state, exported_language(c))?;
         }
         if stops {
             break;
