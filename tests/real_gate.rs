@@ -87,8 +87,23 @@ fn the_mode_gate_on_real_data_and_where_the_spl_goes() {
         .map(|v| v.as_f64().unwrap())
         .sum();
     assert!((lost - (sr - spl)).abs() < 1e-6, "{split}");
+    // The goal node is within the success radius, so its first visit comes at or after the
+    // first arrival: the two stops' SPLs bracket it.
+    let at = |k: &str| split[k].as_f64().unwrap();
     assert!(
-        split["first_arrival_spl"].as_f64().unwrap() >= spl,
+        spl <= at("first_goal_visit_spl") + 1e-9
+            && at("first_goal_visit_spl") <= at("first_arrival_spl") + 1e-9,
+        "{split}"
+    );
+    let count = |k: &str| -> u64 {
+        let o = split[k].as_object().unwrap();
+        o.values().map(|v| v.as_u64().unwrap()).sum()
+    };
+    let successes = split["successes"].as_u64().unwrap();
+    assert_eq!(count("moves_after_arrival"), successes, "{split}");
+    assert_eq!(
+        count("failures") + successes,
+        split["episodes"].as_u64().unwrap(),
         "{split}"
     );
 }

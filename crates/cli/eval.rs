@@ -14,6 +14,7 @@ use me_train::evaluate::Evaluator;
 use me_train::exploit::ExploitPolicy;
 use me_train::language::WordCache;
 use me_train::trainer::load_agent;
+use me_train::travel::valid_travel_cost;
 use me_train::walk::StopRule;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -69,6 +70,13 @@ pub struct EvalArgs {
     /// Choose it on val_seen, one evaluation per gate.
     #[arg(long, value_name = "P")]
     pub explore_gate: Option<f64>,
+    /// The greedy agent's travel cost in nats per metre (overrides `train.travel_cost`, 0):
+    /// it picks `argmax log p - C * d`, `d` the metres along the map to each choice, so a far
+    /// frontier node must be `exp(C * extra metres)` times as likely as a near one. SPL charges
+    /// the walk back to far nodes that the global action space allows. Choose it on val_seen,
+    /// one evaluation per cost (e.g. 0.05, 0.1, 0.2).
+    #[arg(long, value_name = "C")]
+    pub travel_cost: Option<f64>,
 }
 
 const TABLE3: [ExploitPolicy; 7] = [
@@ -114,6 +122,14 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
             ));
         }
         c.train.explore_gate = g;
+    }
+    if let Some(tc) = a.travel_cost {
+        if !valid_travel_cost(tc) {
+            return Err(anyhow!(
+                "--travel-cost {tc}: use a non-negative number of nats per metre (0: the plain argmax)"
+            ));
+        }
+        c.train.travel_cost = tc;
     }
     let policies = parse_policies(a.exploit.as_deref(), &c)?;
     if policies.contains(&ExploitPolicy::Learned) && c.sos.learned_model.is_none() {
@@ -189,6 +205,12 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
         md.push_str(&format!(
             "\nExplore gate: {} (the policies exploit where P_explore falls below it; the paper's is {PAPER_EXPLORE_GATE}).\n",
             setup.config.train.explore_gate
+        ));
+    }
+    if setup.config.train.travel_cost > 0.0 {
+        md.push_str(&format!(
+            "\nTravel cost: {} nats per metre (the greedy choice maximises log p - cost * metres).\n",
+            setup.config.train.travel_cost
         ));
     }
     if a.blind {
@@ -307,6 +329,7 @@ impl EvalRun<'_> {
             "stopped_at_threshold": evaluator.setup.config.train.stop_threshold
                 .map(|t| stopped_at_threshold(&r.records, t as f32)),
             "explore_gate": evaluator.setup.config.train.explore_gate,
+            "travel_cost": evaluator.setup.config.train.travel_cost,
             "exploited": exploited_share(&r.records),
             "seconds": secs, "metrics": metrics, "chance_grounding": r.chance_grounding,
             "checkpoint": self.checkpoint.display().to_string(),

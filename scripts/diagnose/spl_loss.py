@@ -15,8 +15,13 @@ A negative approach (the first node within 3 m is nearer the start than the goal
 none, so the extra metres can add up to more than TL minus the shortest distance; the SPL
 shares always add up to SR - SPL.
 
-It also prints the SPL of an agent that stopped at its first arrival (the same successes and
-approaches; what a perfect stop detector would buy) and how many successes ran out of steps.
+It also prints two SPLs at the same successes: of an agent that stopped at its first arrival
+(an upper bound on what a better stop buys, since that node is usually short of the goal and
+the expert walks on to it), and of one that stopped where it first stood on the goal node
+itself (what stopping on recognising the goal buys; successes that never stood on it keep
+their walk). And how many successes ran out of steps, how many moves the successes made
+after their first arrival, and the failures split into those that never came within 3 m and
+those that did and ended elsewhere.
 
     meta-explore eval ... --split val_unseen --exploit none --out EVAL
     python3 scripts/diagnose/spl_loss.py DATA EVAL val_unseen none
@@ -53,7 +58,9 @@ def main(argv):
     preds = load(folder, split, policy, "predictions.json")
     dists = Distances(data)
     n = len(preds)
-    sr = spl = first_spl = 0.0
+    sr = spl = first_spl = goal_spl = 0.0
+    moves_after = {"0": 0, "1": 0, "2+": 0}
+    failures = {"never arrived": 0, "arrived, ended elsewhere": 0}
     loss = {"approach": 0.0, "after arrival": 0.0, "stop rule": 0.0}
     metres = {k: 0.0 for k in loss}
     budget = 0
@@ -65,6 +72,8 @@ def main(argv):
         path = dedup(viewpoints(p))
         goal = it["path"][-1]
         if d[path[-1]][goal] >= MARGIN:
+            arrived = any(d[v][goal] < MARGIN for v in path)
+            failures["arrived, ended elsewhere" if arrived else "never arrived"] += 1
             continue
         shortest = d[it["path"][0]][goal]
         tl = length(d, path)
@@ -81,6 +90,10 @@ def main(argv):
         s = spl_of(True, shortest, tl)
         spl += s
         first_spl += spl_of(True, shortest, length(d, path[: arrive + 1]))
+        on_goal = path.index(goal) if goal in path else len(path) - 1
+        goal_spl += spl_of(True, shortest, length(d, path[: on_goal + 1]))
+        after = own - arrive if arrive <= own else 0
+        moves_after[str(after) if after < 2 else "2+"] += 1
         budget += not records[iid]["stopped"]
         extra = sum(max(v, 0.0) for v in parts.values())
         for k, v in parts.items():
@@ -91,6 +104,9 @@ def main(argv):
         print(json.dumps({"episodes": n, "successes": int(sr), "out_of_steps": budget,
                           "sr": 100 * sr / n, "spl": 100 * spl / n,
                           "first_arrival_spl": 100 * first_spl / n,
+                          "first_goal_visit_spl": 100 * goal_spl / n,
+                          "moves_after_arrival": moves_after,
+                          "failures": failures,
                           "spl_lost": {k: 100 * v / n for k, v in loss.items()},
                           "extra_metres": {k: v / max(sr, 1) for k, v in metres.items()}}))
         return
@@ -101,6 +117,10 @@ def main(argv):
     for k in loss:
         print(f"| {k} | {metres[k] / max(sr, 1):.2f} | {100 * loss[k] / n:.2f} |")
     print(f"Stopping at the first arrival instead: SPL {100 * first_spl / n:.2f} at the same SR")
+    print(f"Stopping where it first stood on the goal node: SPL {100 * goal_spl / n:.2f} at the same SR")
+    print("Successes by their own moves after the first arrival: "
+          + ", ".join(f"{k}: {v}" for k, v in moves_after.items()))
+    print("Failures: " + ", ".join(f"{k}: {v}" for k, v in failures.items()))
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ use crate::map::MapTokens;
 use crate::rollout::{DecisionStep, Drive, Looper};
 use crate::setup::EpisodeInfo;
 use crate::tensors::{host, indices};
+use crate::travel::travel_argmax;
 use crate::walk::{Choice, NodeScore, Walk};
 use burn::tensor::activation::softmax;
 use me_env::batch::{BatchEnv, Observation};
@@ -232,7 +233,7 @@ impl Looper<'_> {
                 teacher_choice(x.tokens, x.expert.unwrap_or(0), &x.info.path, detour, rng)
             }
             Drive::Sample => sample(x.probs, rng),
-            Drive::Argmax => argmax(x.probs),
+            Drive::Argmax => travel_argmax(x.probs, x.tokens, self.x.opts.travel_cost),
         };
         Choice::Explore {
             token,

@@ -110,6 +110,7 @@ impl Evaluator<'_> {
                 stop_rule: s.config.train.stop_rule,
                 stop_threshold: s.config.train.stop_threshold.map(|t| t as f32),
                 explore_gate: s.config.train.explore_gate as f32,
+                travel_cost: s.config.train.travel_cost as f32,
             },
             device: self.device,
         };

@@ -143,6 +143,7 @@ impl ShardRun<'_> {
                 stop_rule: StopRule::Here,
                 stop_threshold: None,
                 explore_gate: t.explore_gate as f32,
+                travel_cost: 0.0,
             },
             device: &self.inner,
         };

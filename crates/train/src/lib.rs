@@ -45,6 +45,7 @@ pub mod setup;
 pub mod tensors;
 pub mod threads;
 pub mod trainer;
+pub mod travel;
 pub mod validation;
 pub mod views;
 pub mod walk;

@@ -70,6 +70,9 @@ pub struct RolloutOptions<'a> {
     /// Algorithm 1's mode gate (`train.explore_gate`): the policy's local goal replaces
     /// exploration when `P_explore` falls below this.
     pub explore_gate: f32,
+    /// Greedy rollouts charge each choice this many nats per metre it walks
+    /// (evaluation's `train.travel_cost`; 0 = the plain argmax; [`crate::travel`]).
+    pub travel_cost: f32,
 }
 
 /// Per episode, a mask over the `f` feature channels (see [`RolloutOptions::feature_dropout`]);

@@ -191,6 +191,7 @@ fn batched_equals_step_by_step(setup: Setup) {
             stop_rule: StopRule::Here,
             stop_threshold: None,
             explore_gate: 0.5,
+            travel_cost: 0.0,
         },
         device: &inner,
     };

@@ -176,6 +176,12 @@ impl RunConfig {
                 t.explore_gate
             ));
         }
+        if !crate::travel::valid_travel_cost(t.travel_cost) {
+            return Err(format!(
+                "train.travel_cost = {} must be a non-negative number (0 = the plain argmax)",
+                t.travel_cost
+            ));
+        }
         if !(t.lr > 0.0 && t.lr.is_finite()) {
             return Err(format!("train.lr = {} must be a positive number", t.lr));
         }

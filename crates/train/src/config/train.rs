@@ -88,6 +88,12 @@ pub struct TrainConfig {
     /// (`eval --explore-gate`); unlike the threshold it also applies to the student and A2C
     /// rollouts of training, so a run trains with the gate it sets.
     pub explore_gate: f64,
+    /// Evaluation: the greedy agent charges each choice this many nats per metre it would
+    /// walk along the map, `argmax_j log p_j - travel_cost * d_j` (0 = the plain argmax;
+    /// `me_train::travel`). The global action space jumps back to far frontier nodes, which
+    /// SPL charges; choose it on val_seen (`eval --travel-cost`). Training rollouts, which
+    /// sample, never use it.
+    pub travel_cost: f64,
     /// Teacher rollouts leave the ground-truth path at a step with this probability
     /// (mode-selector demonstrations).
     pub detour: f64,
@@ -174,6 +180,7 @@ impl Default for TrainConfig {
             stop_rule: StopRule::Here,
             stop_threshold: None,
             explore_gate: PAPER_EXPLORE_GATE,
+            travel_cost: 0.0,
             detour: 0.2,
             feature_dropout: 0.0,
             ema_decay: 0.0,
