@@ -37,10 +37,7 @@ fn exploited(records: &[Value]) -> f64 {
 #[test]
 fn the_explore_gate_decides_where_the_policy_exploits() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = tiny_config(dir.path(), "");
-    let run = dir.path().join("run");
-    ok(&["train", "--config", &cfg, "--out", s(&run)]);
-    let ck = run.join("best.bpk");
+    let (cfg, ck) = trained_tiny(dir.path());
     let at = |name: &str| dir.path().join(name);
 
     let (none, none_eps) = eval(&cfg, &ck, &at("none"), "none", &[]);

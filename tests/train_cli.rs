@@ -340,13 +340,11 @@ fn the_study_summary_tables_each_variant() {
     );
 }
 
-/// A run continues on another machine from nothing but a copy of its `export/` folder: the
-/// iteration count, the log and the wall time carry on.
-#[test]
-fn a_run_continues_from_its_export_on_another_machine() {
-    let dir = tempfile::tempdir().unwrap();
-    let cfg = tiny_config(dir.path(), "");
-    let first = dir.path().join("first");
+/// Trains the tiny config in `dir/first` for 2 of its 4 iterations (one checkpoint and
+/// validation); returns the config and the run folder.
+fn first_leg(dir: &Path) -> (String, std::path::PathBuf) {
+    let cfg = tiny_config(dir, "");
+    let first = dir.join("first");
     run_ok(&[
         "train",
         "--config",
@@ -356,6 +354,42 @@ fn a_run_continues_from_its_export_on_another_machine() {
         "--stop-after",
         "2",
     ]);
+    (cfg, first)
+}
+
+/// The "other machine": only a copy of `run`'s export in `dir/keep`; `run` is gone.
+fn move_export(run: &Path, dir: &Path) -> std::path::PathBuf {
+    let keep = dir.join("keep");
+    std::fs::create_dir_all(&keep).unwrap();
+    for e in std::fs::read_dir(run.join("export")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), keep.join(e.file_name())).unwrap();
+    }
+    std::fs::remove_dir_all(run).unwrap();
+    keep
+}
+
+/// `train --resume-from keep` into `out`, with `extra` flags.
+fn train_from_export(cfg: &str, out: &Path, keep: &Path, extra: &[&str]) {
+    let mut args = vec![
+        "train",
+        "--config",
+        cfg,
+        "--out",
+        s(out),
+        "--resume-from",
+        s(keep),
+    ];
+    args.extend(extra);
+    run_ok(&args);
+}
+
+/// A run continues on another machine from nothing but a copy of its `export/` folder: the
+/// iteration count, the log and the wall time carry on.
+#[test]
+fn a_run_continues_from_its_export_on_another_machine() {
+    let dir = tempfile::tempdir().unwrap();
+    let (cfg, first) = first_leg(dir.path());
     let export = first.join("export");
     for f in [
         "agent.safetensors",
@@ -369,25 +403,10 @@ fn a_run_continues_from_its_export_on_another_machine() {
     assert_eq!(progress["iter"], 2);
     let seconds = progress["seconds"].as_f64().unwrap();
     assert!(seconds > 0.0);
-    // The "other machine": only the kept export, copied away; the run folder is gone.
-    let keep = dir.path().join("keep");
-    std::fs::create_dir_all(&keep).unwrap();
-    for e in std::fs::read_dir(&export).unwrap() {
-        let e = e.unwrap();
-        std::fs::copy(e.path(), keep.join(e.file_name())).unwrap();
-    }
-    std::fs::remove_dir_all(&first).unwrap();
+    let keep = move_export(&first, dir.path());
     let second = dir.path().join("second");
     let keep_arg = s(&keep).to_string();
-    run_ok(&[
-        "train",
-        "--config",
-        &cfg,
-        "--out",
-        s(&second),
-        "--resume-from",
-        &keep_arg,
-    ]);
+    train_from_export(&cfg, &second, &keep, &[]);
     let iters: Vec<u64> = log_without_time(&second)
         .iter()
         .filter(|v| v.get("phase").is_some())
@@ -418,17 +437,7 @@ fn a_run_continues_from_its_export_on_another_machine() {
 #[test]
 fn the_best_weights_travel_with_the_export() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = tiny_config(dir.path(), "");
-    let first = dir.path().join("first");
-    run_ok(&[
-        "train",
-        "--config",
-        &cfg,
-        "--out",
-        s(&first),
-        "--stop-after",
-        "2",
-    ]);
+    let (cfg, first) = first_leg(dir.path());
     let export = first.join("export");
     let progress = json(&std::fs::read_to_string(export.join("progress.json")).unwrap());
     assert_eq!(progress["best_iter"], 2, "{progress}");
@@ -440,26 +449,10 @@ fn the_best_weights_travel_with_the_export() {
         best == tensor_bytes(&mine),
         "export/best.safetensors is best.bpk"
     );
-    let keep = dir.path().join("keep");
-    std::fs::create_dir_all(&keep).unwrap();
-    for e in std::fs::read_dir(&export).unwrap() {
-        let e = e.unwrap();
-        std::fs::copy(e.path(), keep.join(e.file_name())).unwrap();
-    }
-    std::fs::remove_dir_all(&first).unwrap();
+    let keep = move_export(&first, dir.path());
     // One more iteration, which ends short of a checkpoint: no validation, no new best.
     let second = dir.path().join("second");
-    run_ok(&[
-        "train",
-        "--config",
-        &cfg,
-        "--out",
-        s(&second),
-        "--resume-from",
-        s(&keep),
-        "--stop-after",
-        "3",
-    ]);
+    train_from_export(&cfg, &second, &keep, &["--stop-after", "3"]);
     let state = json(&std::fs::read_to_string(second.join("state.json")).unwrap());
     assert_eq!(
         (&state["iter"], &state["best_iter"]),

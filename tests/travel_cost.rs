@@ -9,10 +9,7 @@ use common::*;
 #[test]
 fn the_travel_cost_charges_the_greedy_choice_for_its_metres() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = tiny_config(dir.path(), "");
-    let run = dir.path().join("run");
-    ok(&["train", "--config", &cfg, "--out", s(&run)]);
-    let ck = run.join("best.bpk");
+    let (cfg, ck) = trained_tiny(dir.path());
     let at = |name: &str| dir.path().join(name);
     let eval = |out: &str, extra: &[&str]| {
         let mut args = vec!["eval", "--config", &cfg, "--checkpoint", s(&ck)];

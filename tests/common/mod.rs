@@ -131,6 +131,14 @@ select_split = "val_unseen"
     s(&p).to_string()
 }
 
+/// Trains [`tiny_config`] in `dir` to its end; returns the config and the run's `best.bpk`.
+pub fn trained_tiny(dir: &Path) -> (String, std::path::PathBuf) {
+    let cfg = tiny_config(dir, "");
+    let run = dir.join("run");
+    ok(&["train", "--config", &cfg, "--out", s(&run)]);
+    (cfg, run.join("best.bpk"))
+}
+
 /// metrics.jsonl without the wall-clock fields.
 pub fn log_without_time(run: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(run.join("metrics.jsonl"))
