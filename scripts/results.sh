@@ -192,6 +192,32 @@ for th in none 0.2; do
         --split val_seen,val_unseen --exploit none,spectral --explore-gate 0.05 \
         --stop-threshold "$th" --out "$OUT/gate/r2r_match_envdrop_a2c.$th"
 done
+# The fourth dropout leg and A2C from the third (docs/RESULTS.md "A fourth dropout leg", "A2C
+# from the same agent"), at gate 0.1 with and without the threshold.
+for th in none 0.2; do
+    "$BIN" eval --config checkpoints/experiments/r2r_match_envdrop_long3/run-config.toml --data-dir "$DATA" \
+        --checkpoint checkpoints/experiments/r2r_match_envdrop_long3/ema.safetensors \
+        --split val_seen,val_unseen --exploit spectral --explore-gate 0.1 \
+        --stop-threshold "$th" --out "$OUT/gate/r2r_match_envdrop_long3.$th"
+    "$BIN" eval --config checkpoints/experiments/r2r_match_envdrop2_a2c/run-config.toml --data-dir "$DATA" \
+        --checkpoint checkpoints/experiments/r2r_match_envdrop2_a2c/agent.safetensors \
+        --split val_seen,val_unseen --exploit spectral --explore-gate 0.1 \
+        --stop-threshold "$th" --out "$OUT/gate/r2r_match_envdrop2_a2c.$th"
+done
+# The travel cost (docs/RESULTS.md "A travel cost in the greedy choice"): val_seen, with and
+# without the threshold; val_unseen at 0.1 as a check.
+for c in 0.05 0.1 0.2 0.4; do
+    for th in none 0.2; do
+        "$BIN" eval --config checkpoints/published/r2r_match_envdrop_long2/run-config.toml --data-dir "$DATA" \
+            --checkpoint checkpoints/published/r2r_match_envdrop_long2/agent.safetensors \
+            --split val_seen --exploit spectral --explore-gate 0.1 --stop-threshold "$th" \
+            --travel-cost "$c" --out "$OUT/travel/r2r_match_envdrop_long2.val_seen.$th.$c"
+    done
+done
+"$BIN" eval --config checkpoints/published/r2r_match_envdrop_long2/run-config.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/r2r_match_envdrop_long2/agent.safetensors \
+    --split val_unseen --exploit spectral --explore-gate 0.1 --stop-threshold 0.2 \
+    --travel-cost 0.1 --out "$OUT/travel/r2r_match_envdrop_long2.val_unseen.0.2.0.1"
 
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").
