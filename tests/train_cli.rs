@@ -340,10 +340,10 @@ fn the_study_summary_tables_each_variant() {
     );
 }
 
-/// Trains the tiny config in `dir/first` for 2 of its 4 iterations (one checkpoint and
+/// Trains the tiny config (with `extra` train keys) in `dir/first` for 2 of its 4 iterations (one checkpoint and
 /// validation); returns the config and the run folder.
-fn first_leg(dir: &Path) -> (String, std::path::PathBuf) {
-    let cfg = tiny_config(dir, "");
+fn first_leg(dir: &Path, extra: &str) -> (String, std::path::PathBuf) {
+    let cfg = tiny_config(dir, extra);
     let first = dir.join("first");
     run_ok(&[
         "train",
@@ -389,7 +389,7 @@ fn train_from_export(cfg: &str, out: &Path, keep: &Path, extra: &[&str]) {
 #[test]
 fn a_run_continues_from_its_export_on_another_machine() {
     let dir = tempfile::tempdir().unwrap();
-    let (cfg, first) = first_leg(dir.path());
+    let (cfg, first) = first_leg(dir.path(), "");
     let export = first.join("export");
     for f in [
         "agent.safetensors",
@@ -433,20 +433,30 @@ fn a_run_continues_from_its_export_on_another_machine() {
 }
 
 /// The run's best weights travel with its export: on the other machine `best.bpk` is the
-/// best the run chose before the move, even when no later validation beats it.
+/// best the run chose before the move (the weight average, with averaging on), even when no
+/// later validation beats it; a new best after the move replaces it in the export. An export
+/// without its best (written by an older version) leaves the best to the next validation.
 #[test]
 fn the_best_weights_travel_with_the_export() {
     let dir = tempfile::tempdir().unwrap();
-    let (cfg, first) = first_leg(dir.path());
+    let (cfg, first) = first_leg(dir.path(), "ema_decay = 0.5");
     let export = first.join("export");
     let progress = json(&std::fs::read_to_string(export.join("progress.json")).unwrap());
     assert_eq!(progress["best_iter"], 2, "{progress}");
     let best = tensor_bytes(&export.join("best.safetensors"));
-    let mine = first.join("mine.safetensors");
-    let checkpoint = s(&first.join("best.bpk")).to_string();
-    run_ok(&["export", "--checkpoint", &checkpoint, "--out", s(&mine)]);
     assert!(
-        best == tensor_bytes(&mine),
+        best == tensor_bytes(&export.join("ema.safetensors")),
+        "the average is judged"
+    );
+    assert!(best != tensor_bytes(&export.join("agent.safetensors")));
+    let best_bpk = |run: &Path, name: &str| {
+        let out = dir.path().join(name);
+        let ck = s(&run.join("best.bpk")).to_string();
+        run_ok(&["export", "--checkpoint", &ck, "--out", s(&out)]);
+        tensor_bytes(&out)
+    };
+    assert!(
+        best == best_bpk(&first, "mine.safetensors"),
         "export/best.safetensors is best.bpk"
     );
     let keep = move_export(&first, dir.path());
@@ -458,18 +468,33 @@ fn the_best_weights_travel_with_the_export() {
         (&state["iter"], &state["best_iter"]),
         (&3.into(), &2.into())
     );
-    let again = dir.path().join("again.safetensors");
-    let checkpoint = s(&second.join("best.bpk")).to_string();
-    run_ok(&["export", "--checkpoint", &checkpoint, "--out", s(&again)]);
-    assert!(best == tensor_bytes(&again), "best.bpk after the move");
     assert!(
-        best == tensor_bytes(&second.join("export/best.safetensors")),
+        best == best_bpk(&second, "again.safetensors"),
+        "best.bpk after the move"
+    );
+    let second_best = second.join("export/best.safetensors");
+    assert!(
+        best == tensor_bytes(&second_best),
         "the new export keeps the best"
     );
+    assert!(best != tensor_bytes(&second.join("export/agent.safetensors")));
+    // To the end (a validation at 4): whatever it chose, the export holds best.bpk.
+    run_ok(&["train", "--config", &cfg, "--out", s(&second), "--resume"]);
+    assert!(tensor_bytes(&second_best) == best_bpk(&second, "end.safetensors"));
+
+    // An older export, without best.safetensors: the best is unknown until a validation.
+    std::fs::remove_file(keep.join("best.safetensors")).unwrap();
+    let third = dir.path().join("third");
+    train_from_export(&cfg, &third, &keep, &["--stop-after", "3"]);
+    let state = json(&std::fs::read_to_string(third.join("state.json")).unwrap());
     assert!(
-        best != tensor_bytes(&second.join("export/agent.safetensors")),
-        "the latest weights moved on"
+        state["best_iter"].is_null() && !third.join("best.bpk").exists(),
+        "{state}"
     );
+    run_ok(&["train", "--config", &cfg, "--out", s(&third), "--resume"]);
+    let state = json(&std::fs::read_to_string(third.join("state.json")).unwrap());
+    assert_eq!(state["best_iter"], 4, "{state}");
+    assert!(third.join("best.bpk").exists() && third.join("export/best.safetensors").exists());
 }
 
 /// `scripts/long_run.sh` trains in legs and keeps each leg's export; run again, it finds the

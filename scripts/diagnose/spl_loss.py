@@ -17,11 +17,13 @@ shares always add up to SR - SPL.
 
 It also prints two SPLs at the same successes: of an agent that stopped at its first arrival
 (an upper bound on what a better stop buys, since that node is usually short of the goal and
-the expert walks on to it), and of one that stopped where it first stood on the goal node
-itself (what stopping on recognising the goal buys; successes that never stood on it keep
-their walk). And how many successes ran out of steps, how many moves the successes made
-after their first arrival, and the failures split into those that never came within 3 m and
-those that did and ended elsewhere.
+the expert walks on to it), and of one that stopped where its own walk first stood on the
+goal node itself (what stopping on recognising the goal buys, also a bound: it counts nodes
+passed on a multi-node move, where the agent made no decision; successes whose own walk never
+stood on it keep their walk). And how many successes ran out of steps, how many moves the
+successes made after their first arrival (a first arrival on the stop rule's walk counted
+apart), and the failures split into those that never came within 3 m (on any part of the
+walk) and those that did and ended elsewhere.
 
     meta-explore eval ... --split val_unseen --exploit none --out EVAL
     python3 scripts/diagnose/spl_loss.py DATA EVAL val_unseen none
@@ -59,7 +61,7 @@ def main(argv):
     dists = Distances(data)
     n = len(preds)
     sr = spl = first_spl = goal_spl = 0.0
-    moves_after = {"0": 0, "1": 0, "2+": 0}
+    moves_after = {"0": 0, "1": 0, "2+": 0, "arrived on the stop rule's walk": 0}
     failures = {"never arrived": 0, "arrived, ended elsewhere": 0}
     loss = {"approach": 0.0, "after arrival": 0.0, "stop rule": 0.0}
     metres = {k: 0.0 for k in loss}
@@ -90,10 +92,13 @@ def main(argv):
         s = spl_of(True, shortest, tl)
         spl += s
         first_spl += spl_of(True, shortest, length(d, path[: arrive + 1]))
-        on_goal = path.index(goal) if goal in path else len(path) - 1
+        on_goal = path.index(goal) if goal in path[: own + 1] else len(path) - 1
         goal_spl += spl_of(True, shortest, length(d, path[: on_goal + 1]))
-        after = own - arrive if arrive <= own else 0
-        moves_after[str(after) if after < 2 else "2+"] += 1
+        if arrive > own:
+            moves_after["arrived on the stop rule's walk"] += 1
+        else:
+            after = own - arrive
+            moves_after[str(after) if after < 2 else "2+"] += 1
         budget += not records[iid]["stopped"]
         extra = sum(max(v, 0.0) for v in parts.values())
         for k, v in parts.items():

@@ -160,8 +160,8 @@ impl RunDir {
     /// state), `metrics.jsonl`, `run-config.toml`, with `train.ema_decay` the weight
     /// average as `ema.safetensors`, and `best.safetensors`, the weights `best.bpk` holds:
     /// `weights.best` is `Some` when this checkpoint set a new best, and an older best's file
-    /// stays. A run on another machine continues from it (`train --resume-from`), without the
-    /// optimiser state.
+    /// stays (or is written from `best.bpk` when missing). A run on another machine continues
+    /// from it (`train --resume-from`), without the optimiser state.
     pub fn save_export(
         &self,
         weights: ExportWeights<'_>,
@@ -180,6 +180,13 @@ impl RunDir {
             if let Some(agent) = agent {
                 save_safetensors_with(agent, config, &dir.join(name), language)?;
             }
+        }
+        // A run from before the best travelled (`--resume`): its export gets the best it has.
+        let (best_bpk, best_export) = (self.path("best.bpk"), dir.join(BEST_EXPORT));
+        if weights.best.is_none() && !best_export.exists() && best_bpk.exists() {
+            let mut best = weights.latest.clone();
+            load_checkpoint(&mut best, &best_bpk)?;
+            save_safetensors_with(&best, config, &best_export, language)?;
         }
         for (from, to) in [
             ("metrics.jsonl", "metrics.jsonl"),
@@ -203,18 +210,25 @@ impl RunDir {
     pub fn adopt_export(&self, from: &Path, agent: &mut Agent) -> Result<RunState> {
         let p = from.join("progress.json");
         let text = std::fs::read_to_string(&p).map_err(io_err(&p))?;
-        let state: RunState = serde_json::from_str(&text)
+        let mut state: RunState = serde_json::from_str(&text)
             .map_err(|e| TrainError::Invalid(format!("{}: {e}", p.display())))?;
         let best = from.join(BEST_EXPORT);
         if best.exists() {
             // The run's best so far travels with it: a later checkpoint that does not beat
             // it leaves `best.bpk` what the run chose.
-            load_weights(agent, &best)?;
-            self.save_best(agent)?;
+            let mut kept = agent.clone();
+            load_weights(&mut kept, &best)?;
+            self.save_best(&kept)?;
             let dir = self.path("export");
             std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
             let bytes = std::fs::read(&best).map_err(io_err(&best))?;
             write_atomic(&dir.join(BEST_EXPORT), &bytes)?;
+        } else {
+            // An export without its best weights (written before they travelled): the best
+            // so far is unknown here, so the next validation sets it rather than the run
+            // ending without a `best.bpk`.
+            state.best_spl = None;
+            state.best_iter = None;
         }
         load_weights(agent, &from.join("agent.safetensors"))?;
         let log = from.join("metrics.jsonl");

@@ -286,6 +286,8 @@ impl TopoMap {
         for (a, &i) in order.iter().enumerate() {
             for (b, &j) in order.iter().enumerate() {
                 let v = dist[i * n + j];
+                // Never infinite in practice: every map node was seen from a visited one, so
+                // the map is connected.
                 out.distances[(a + 1) * t + b + 1] = if v.is_finite() { v as f32 } else { 0.0 };
             }
         }

@@ -7,13 +7,16 @@
 //! the current node to token `j` (0 for the stop token): a far node must be `exp(c * Δd)`
 //! times as likely as a near one to win. `c = 0` is the plain argmax. Like the stop threshold
 //! and the mode gate it calibrates the decoder, not the model, and is chosen on val_seen.
+//! The stop is charged nothing, even where a stop rule (`best_stop`) then walks back to
+//! another visited node: that walk is what the rule decides, not the greedy choice.
 
 use crate::decide::argmax;
 use crate::map::MapTokens;
 
-/// A travel cost (`train.travel_cost`, nats per metre) is finite and non-negative.
+/// A travel cost (`train.travel_cost`, nats per metre) is non-negative and finite as the
+/// `f32` the rollouts use.
 pub fn valid_travel_cost(c: f64) -> bool {
-    c.is_finite() && c >= 0.0
+    (0.0..=f32::MAX as f64).contains(&c)
 }
 
 /// The token maximising `ln p_j - cost * d_j` over `p` (the exploration probabilities over
@@ -86,6 +89,6 @@ mod tests {
     fn costs_are_checked() {
         assert!(valid_travel_cost(0.0) && valid_travel_cost(0.2));
         assert!(!valid_travel_cost(-0.1) && !valid_travel_cost(f64::NAN));
-        assert!(!valid_travel_cost(f64::INFINITY));
+        assert!(!valid_travel_cost(f64::INFINITY) && !valid_travel_cost(1e39));
     }
 }

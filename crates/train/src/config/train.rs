@@ -88,11 +88,11 @@ pub struct TrainConfig {
     /// (`eval --explore-gate`); unlike the threshold it also applies to the student and A2C
     /// rollouts of training, so a run trains with the gate it sets.
     pub explore_gate: f64,
-    /// Evaluation: the greedy agent charges each choice this many nats per metre it would
-    /// walk along the map, `argmax_j log p_j - travel_cost * d_j` (0 = the plain argmax;
-    /// `me_train::travel`). The global action space jumps back to far frontier nodes, which
-    /// SPL charges; choose it on val_seen (`eval --travel-cost`). Training rollouts, which
-    /// sample, never use it.
+    /// Evaluation and validations: the greedy agent charges each choice this many nats per
+    /// metre it would walk along the map, `argmax_j log p_j - travel_cost * d_j` (0 = the
+    /// plain argmax; `me_train::travel`). The global action space jumps back to far frontier
+    /// nodes, which SPL charges; choose it on val_seen (`eval --travel-cost`). Training
+    /// rollouts, which sample, never use it.
     pub travel_cost: f64,
     /// Teacher rollouts leave the ground-truth path at a step with this probability
     /// (mode-selector demonstrations).
