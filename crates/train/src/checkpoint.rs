@@ -181,7 +181,8 @@ impl RunDir {
                 save_safetensors_with(agent, config, &dir.join(name), language)?;
             }
         }
-        // A run from before the best travelled (`--resume`): its export gets the best it has.
+        // A run adopted from an export, or one from before the best travelled (`--resume`):
+        // its export gets the best it has.
         let (best_bpk, best_export) = (self.path("best.bpk"), dir.join(BEST_EXPORT));
         if weights.best.is_none() && !best_export.exists() && best_bpk.exists() {
             let mut best = weights.latest.clone();
@@ -205,7 +206,7 @@ impl RunDir {
     }
 
     /// Starts this (empty) run folder from an export folder `from` ([`RunDir::save_export`]):
-    /// its best weights as `best.bpk` (and kept in the new export), its weights into `agent`,
+    /// its best weights as `best.bpk`, its weights into `agent`,
     /// its log cut back to its iteration. Returns its state; the optimiser starts afresh.
     pub fn adopt_export(&self, from: &Path, agent: &mut Agent) -> Result<RunState> {
         let p = from.join("progress.json");
@@ -216,13 +217,10 @@ impl RunDir {
         if best.exists() {
             // The run's best so far travels with it: a later checkpoint that does not beat
             // it leaves `best.bpk` what the run chose.
+            // The run's own export gets it back from `best.bpk` ([`RunDir::save_export`]).
             let mut kept = agent.clone();
             load_weights(&mut kept, &best)?;
             self.save_best(&kept)?;
-            let dir = self.path("export");
-            std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
-            let bytes = std::fs::read(&best).map_err(io_err(&best))?;
-            write_atomic(&dir.join(BEST_EXPORT), &bytes)?;
         } else {
             // An export without its best weights (written before they travelled): the best
             // so far is unknown here, so the next validation sets it rather than the run
