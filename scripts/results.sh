@@ -218,6 +218,15 @@ done
     --checkpoint checkpoints/published/r2r_match_envdrop_long2/agent.safetensors \
     --split val_unseen --exploit spectral --explore-gate 0.1 --stop-threshold 0.2 \
     --travel-cost 0.1 --out "$OUT/travel/r2r_match_envdrop_long2.val_unseen.0.2.0.1"
+# Back-translation (docs/RESULTS.md "Back-translation"): the agent trained on the speaker's
+# paths (the run's final export; its best by val_seen is best.safetensors), at gate 0.1 with
+# and without the threshold. The speaker and its file: configs/r2r_speaker.toml.
+for th in none 0.2; do
+    "$BIN" eval --config checkpoints/experiments/r2r_match_envdrop_bt/run-config.toml --data-dir "$DATA" \
+        --checkpoint checkpoints/experiments/r2r_match_envdrop_bt/best.safetensors \
+        --split val_seen,val_unseen --exploit spectral --explore-gate 0.1 \
+        --stop-threshold "$th" --out "$OUT/gate/r2r_match_envdrop_bt.$th"
+done
 
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").

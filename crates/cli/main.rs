@@ -12,6 +12,7 @@ mod features;
 mod pictures;
 mod run;
 mod score;
+mod speaker;
 mod table;
 
 use clap::{Parser, Subcommand};
@@ -104,6 +105,13 @@ enum Command {
         #[command(subcommand)]
         command: analyze::AnalyzeCommand,
     },
+    /// Back-translation (EnvDrop): `speaker train` learns to write instructions for paths,
+    /// `speaker write` writes them for new paths in the training houses as an R2R file for
+    /// `data.augment`.
+    Speaker {
+        #[command(subcommand)]
+        command: speaker::SpeakerCommand,
+    },
 }
 
 fn main() -> ExitCode {
@@ -121,6 +129,7 @@ fn main() -> ExitCode {
         Command::Bench { command } => bench::run(command),
         Command::Features { command } => features::run(command),
         Command::Analyze { command } => analyze::run_cmd(command),
+        Command::Speaker { command } => speaker::run(command),
     };
     match result {
         Ok(code) => code,

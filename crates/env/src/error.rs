@@ -78,10 +78,15 @@ impl EnvError {
 
 /// Reads a whole file, naming it on failure.
 pub fn read_file(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| EnvError::io(path, e))
+    let bytes = std::fs::read(path).map_err(|e| EnvError::io(path, e))?;
+    if path.extension().is_some_and(|e| e == "gz") {
+        return crate::io::gunzip(&bytes)
+            .map_err(|e| EnvError::data(path, format!("not gzip: {e}")));
+    }
+    Ok(bytes)
 }
 
-/// Parses a JSON file into a generic value; a syntax error or truncation names the file and
+/// Parses a JSON file (gzip-compressed when its name ends in `.gz`) into a generic value; a syntax error or truncation names the file and
 /// the line/column serde reports. `NaN` and `Infinity` (which Python's `json` writes but JSON
 /// forbids) are read as `null`, so that the typed parse that follows names the record and
 /// field holding them.

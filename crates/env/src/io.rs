@@ -1,8 +1,8 @@
 //! Atomic writes: a reader never sees a half-written file, and a failed write leaves the old
-//! file in place.
+//! file in place; gzip for large data files (`*.gz` is read decompressed by `read_file`).
 
 use crate::error::{EnvError, Result};
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::Path;
 
 /// Writes `bytes` to a temporary file beside `path`, syncs it, then renames it over `path`.
@@ -28,4 +28,49 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         return Err(EnvError::io(path, e));
     }
     Ok(())
+}
+
+/// `bytes` gzip-compressed.
+pub fn gzip(bytes: &[u8]) -> Vec<u8> {
+    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    e.write_all(bytes).expect("writing to memory");
+    e.finish().expect("writing to memory")
+}
+
+/// The content of gzip `bytes`.
+pub fn gunzip(bytes: &[u8]) -> std::io::Result<Vec<u8>> {
+    let mut out = Vec::new();
+    flate2::read::GzDecoder::new(bytes).read_to_end(&mut out)?;
+    Ok(out)
+}
+
+/// [`write_atomic`], compressed when `path` ends in `.gz`.
+pub fn write_data(path: &Path, bytes: &[u8]) -> Result<()> {
+    if path.extension().is_some_and(|e| e == "gz") {
+        write_atomic(path, &gzip(bytes))
+    } else {
+        write_atomic(path, bytes)
+    }
+}
+
+#[cfg(test)]
+mod gzip_tests {
+    use super::*;
+
+    #[test]
+    fn gz_files_are_written_compressed_and_read_back_plain() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = b"[{\"a\": 1}]".repeat(100);
+        let gz = dir.path().join("x.json.gz");
+        write_data(&gz, &text).unwrap();
+        let raw = std::fs::read(&gz).unwrap();
+        assert!(raw.len() < text.len() / 4 && raw[..2] == [0x1f, 0x8b]);
+        assert_eq!(crate::error::read_file(&gz).unwrap(), text);
+        let plain = dir.path().join("x.json");
+        write_data(&plain, &text).unwrap();
+        assert_eq!(std::fs::read(&plain).unwrap(), text);
+        std::fs::write(&gz, b"not gzip").unwrap();
+        let e = crate::error::read_file(&gz).unwrap_err().to_string();
+        assert!(e.contains("x.json.gz") && e.contains("not gzip"), "{e}");
+    }
 }

@@ -9,6 +9,7 @@ use crate::graph::NavGraph;
 use crate::objects::Annotations;
 use rayon::prelude::*;
 use std::collections::BTreeMap;
+use std::path::Path;
 use std::sync::Arc;
 
 #[derive(Debug, Clone, Default)]
@@ -73,15 +74,25 @@ impl World {
 
     /// Loads a split of a data set and checks that its scans and viewpoints exist here.
     pub fn episodes(&self, dir: &DataDir, dataset: Dataset, split: &str) -> Result<Vec<Episode>> {
-        let path = dir.episodes(dataset, split);
+        self.episodes_file(&dir.episodes(dataset, split), dataset, split)
+    }
+
+    /// [`World::episodes`] from a file of the data set's format anywhere (e.g. augmented
+    /// training data, `data.augment`).
+    pub fn episodes_file(
+        &self,
+        path: &Path,
+        dataset: Dataset,
+        split: &str,
+    ) -> Result<Vec<Episode>> {
         let eps = match dataset {
-            Dataset::R2r => load_r2r(&path, split)?,
-            Dataset::Reverie => load_reverie(&path, &self.annotations)?,
-            Dataset::Soon => load_soon(&path)?,
+            Dataset::R2r => load_r2r(path, split)?,
+            Dataset::Reverie => load_reverie(path, &self.annotations)?,
+            Dataset::Soon => load_soon(path)?,
         };
         for e in &eps {
             let err = |msg: String, field: &str| {
-                EnvError::data(&path, msg).record(&e.instr_id).field(field)
+                EnvError::data(path, msg).record(&e.instr_id).field(field)
             };
             let g = self
                 .graphs

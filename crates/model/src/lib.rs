@@ -7,6 +7,7 @@
 //! - [`heads`]: exploration policy, mode selector, progress monitor, object grounding, critic.
 //! - [`agent`]: the whole step network and its config; [`io`]: safetensors export / import;
 //!   [`dropout`]: per-thread dropout masks (reproducible data-parallel workers).
+//! - [`speaker`]: the instruction writer of back-translation (EnvDrop).
 //!
 //! Shapes are written `[B, N, D]`: batch, tokens, hidden width.
 
@@ -26,6 +27,7 @@ pub mod lang;
 pub mod layer;
 pub mod node;
 pub mod pano;
+pub mod speaker;
 pub mod tokenizer;
 
 pub use agent::{Agent, AgentConfig, LanguageCache, MapInput, StepInput, StepOutput};

@@ -17,8 +17,11 @@
 //!   embeddings of the `objects_named` features).
 //! - Viewpoint spectra ([`me_report::spectra`]), the navigation-score analysis and the
 //!   pictures live in `me-report`, which does not depend on burn.
+//! - [`augment`]: augmented training episodes (`data.augment`); [`speaker`]: back-translation (EnvDrop): the speaker that writes instructions for new
+//!   training paths, read back through `data.augment`.
 //! - [`error`]: the crate's error, naming files and keys.
 
+pub mod augment;
 pub mod batch;
 pub mod checkpoint;
 pub mod config;
@@ -42,6 +45,7 @@ pub mod replay;
 pub mod rl;
 pub mod rollout;
 pub mod setup;
+pub mod speaker;
 pub mod tensors;
 pub mod threads;
 pub mod trainer;

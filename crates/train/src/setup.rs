@@ -2,6 +2,7 @@
 //! and its episodes, per-view features, the tokenizer, the agent's architecture, the Scene
 //! Object Spectrum of every viewpoint and the reference SOS of every category (Sec. 3.3).
 
+use crate::augment::load_augmented;
 use crate::config::{
     FeatureKind, ModelConfig, ModelSize, RunConfig, WorldKind, NAMED_NEEDS_MINILM,
 };
@@ -228,7 +229,13 @@ impl Views {
                 let names = Arc::new(embedder.object_names(&loaded.world.annotations)?);
                 let words = if config.data.word_match {
                     phase("embedding instruction words");
-                    let vocab = instruction_vocabulary(loaded, config.data.dataset)?;
+                    let mut vocab = instruction_vocabulary(loaded, config.data.dataset)?;
+                    let augmented = load_augmented(loaded, &config.data, dir)?;
+                    vocab.extend(me_env::word_match::vocabulary(
+                        augmented.iter().map(|e| e.instruction.as_str()),
+                    ));
+                    vocab.sort();
+                    vocab.dedup();
                     Some(Arc::new(embedder.embed(&vocab, str::to_string)?))
                 } else {
                     None
@@ -369,6 +376,12 @@ impl Setup {
 
     pub fn episodes(&self, split: &str) -> Result<Vec<Episode>> {
         Ok(self.loaded.episodes(self.dataset, split)?)
+    }
+
+    /// The augmented training episodes of `data.augment` (none without it).
+    pub fn augmented(&self) -> Result<Vec<Episode>> {
+        let dir = data_dir(&self.config)?;
+        load_augmented(&self.loaded, &self.config.data, dir)
     }
 
     /// The loop's view of each episode: nodes, tokens, object references.

@@ -63,6 +63,11 @@ pub struct DataConfig {
     pub word_match: bool,
     pub objpos: ObjposConfig,
     pub synth: SynthConfig,
+    /// Augmented training episodes: R2R-format files, gzip-compressed when named `*.gz`
+    /// (`meta-explore speaker write` makes them; EnvDrop's published `aug_paths.json` has the same form), in the training houses
+    /// only, mixed into each batch by `train.augment_share`. Relative paths resolve against
+    /// the data directory when it holds them, else the working directory.
+    pub augment: Vec<PathBuf>,
 }
 
 impl Default for DataConfig {
@@ -78,6 +83,7 @@ impl Default for DataConfig {
             word_match: false,
             objpos: ObjposConfig::default(),
             synth: SynthConfig::default(),
+            augment: Vec::new(),
         }
     }
 }

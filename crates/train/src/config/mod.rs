@@ -28,6 +28,8 @@ pub struct RunConfig {
     pub model: ModelConfig,
     pub sos: SosConfig,
     pub train: TrainConfig,
+    /// The back-translation speaker (`meta-explore speaker`); ignored by `train`.
+    pub speaker: crate::speaker::SpeakerConfig,
 }
 
 /// A config that cannot be used: the file and what is wrong, with the key.
@@ -159,6 +161,12 @@ impl RunConfig {
                 t.feature_dropout
             ));
         }
+        if !(0.0..=1.0).contains(&t.augment_share) {
+            return Err(format!(
+                "train.augment_share = {} must lie in [0, 1]",
+                t.augment_share
+            ));
+        }
         if !(0.0..1.0).contains(&t.ema_decay) {
             return Err(format!(
                 "train.ema_decay = {} must lie in [0, 1) (0 = no averaging)",
@@ -195,6 +203,7 @@ impl RunConfig {
             return Err("train.ml_weight and train.gamma must lie in [0, 1]".into());
         }
         t.loss.validate("train.loss")?;
+        self.speaker.validate()?;
         if let Some(w) = &t.student_loss {
             w.validate("train.student_loss")?;
         }

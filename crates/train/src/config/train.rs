@@ -100,6 +100,9 @@ pub struct TrainConfig {
     /// Environmental dropout of the view-feature channels in training rollouts (per episode,
     /// the same channels in every view; 0 = off). See `RolloutOptions::feature_dropout`.
     pub feature_dropout: f64,
+    /// The share of each batch drawn from `data.augment` (EnvDrop alternates real and
+    /// augmented batches: 0.5); ignored without augmented data.
+    pub augment_share: f64,
     /// Polyak averaging (`crate::ema`): the decay of an exponential moving average of the
     /// weights, which validation, `best.bpk` and the export's `ema.safetensors` use (0 = off;
     /// 0.999 averages about the last 1,000 updates).
@@ -183,6 +186,7 @@ impl Default for TrainConfig {
             travel_cost: 0.0,
             detour: 0.2,
             feature_dropout: 0.0,
+            augment_share: 0.5,
             ema_decay: 0.0,
             ema_validate_raw: true,
             init: None,
