@@ -4,7 +4,7 @@
 //! against all of its instructions). The epoch with the best BLEU is kept.
 
 use super::bleu::corpus_bleu;
-use super::steps::{path_steps, step_dim};
+use super::corpus::{features_name, path_batch, Corpus, SpeakerBatch, MAX_NODES};
 use super::vocab::{words, Vocab, PAD};
 use super::{file, SpeakerConfig};
 use crate::checkpoint::append;
@@ -17,174 +17,11 @@ use crate::workers::worker_copy;
 use burn::nn::loss::CrossEntropyLossConfig;
 use burn::optim::{AdamWConfig, GradientsAccumulator, GradientsParams};
 use burn::prelude::*;
-use burn::tensor::{Bool, Int, TensorData};
-use me_env::Episode;
 use me_model::dropout::seed_dropout;
 use me_model::speaker::{SpeakerNet, SpeakerNetConfig};
-use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-use std::collections::BTreeMap;
-
-/// The longest path the speaker reads, in nodes.
-pub const MAX_NODES: usize = 16;
-
-/// The paths of a split as speaker rows, and their instructions.
-pub struct Corpus {
-    /// `[T, F]` rows of each path.
-    pub paths: Vec<Vec<f32>>,
-    /// `(path, token ids)` of every instruction.
-    pub instructions: Vec<(usize, Vec<usize>)>,
-    /// Each path's instructions as words (the BLEU references).
-    pub references: Vec<Vec<Vec<String>>>,
-    pub step_dim: usize,
-}
-
-/// The `data.features` the speaker reads, with their width: recorded in the speaker file.
-pub fn features_name(setup: &Setup) -> String {
-    let kind = serde_json::to_value(setup.config.data.features).expect("features serialise");
-    format!("{}/{}", kind.as_str().unwrap_or("?"), setup.features.dim())
-}
-
-/// `[T, F]` speaker rows of a path given by viewpoint ids.
-pub fn rows(setup: &Setup, scan: &str, nodes: &[usize], heading: f64) -> Result<Vec<f32>> {
-    let g = setup.loaded.world.graph(scan)?;
-    let dim = setup.features.dim();
-    // No instruction: the word-match channels, if any, read as no match.
-    let mut views = |n: usize| setup.features.view_features(scan, g.id(n), "");
-    Ok(path_steps(g, nodes, heading, dim, &mut views)?)
-}
-
-impl Corpus {
-    pub fn new(
-        setup: &Setup,
-        episodes: &[Episode],
-        vocab: &Vocab,
-        max_words: usize,
-    ) -> Result<Self> {
-        let mut by_path: BTreeMap<(String, String), usize> = BTreeMap::new();
-        let mut out = Corpus {
-            paths: Vec::new(),
-            instructions: Vec::new(),
-            references: Vec::new(),
-            step_dim: step_dim(setup.features.dim()),
-        };
-        for e in episodes {
-            if e.path.len() > MAX_NODES {
-                return Err(TrainError::Invalid(format!(
-                    "episode {}: its path has {} nodes; the speaker reads at most {MAX_NODES}",
-                    e.instr_id,
-                    e.path.len()
-                )));
-            }
-            let key = (e.scan.clone(), e.path_id.clone());
-            let p = match by_path.get(&key) {
-                Some(&p) => p,
-                None => {
-                    let g = setup.loaded.world.graph(&e.scan)?;
-                    let nodes: Vec<usize> = e
-                        .path
-                        .iter()
-                        .map(|v| g.require(v))
-                        .collect::<me_env::Result<_>>()?;
-                    out.paths.push(rows(setup, &e.scan, &nodes, e.heading)?);
-                    out.references.push(Vec::new());
-                    by_path.insert(key, out.paths.len() - 1);
-                    out.paths.len() - 1
-                }
-            };
-            out.instructions
-                .push((p, vocab.encode(&e.instruction, max_words)));
-            out.references[p].push(words(&e.instruction));
-        }
-        Ok(out)
-    }
-}
-
-/// A padded batch: rows `[B, T, F]`, their mask `[B, T]` (true on real steps), input words
-/// `[B, L]` from `<bos>`, their mask, and the next words `[B * L]` (`<pad>` where there is
-/// none).
-pub struct SpeakerBatch {
-    pub steps: Tensor<3>,
-    pub step_mask: Tensor<2, Bool>,
-    pub words: Tensor<2, Int>,
-    pub word_mask: Tensor<2, Bool>,
-    pub targets: Tensor<1, Int>,
-}
-
-/// Rows `[B, T, F]` and mask `[B, T]` (true on real steps) of some paths.
-pub fn path_batch(paths: &[&[f32]], f: usize, device: &Device) -> (Tensor<3>, Tensor<2, Bool>) {
-    let b = paths.len();
-    let t = paths.iter().map(|p| p.len() / f).max().unwrap_or(1).max(1);
-    let mut x = vec![0f32; b * t * f];
-    let mut pad = vec![true; b * t];
-    for (i, p) in paths.iter().enumerate() {
-        x[i * t * f..i * t * f + p.len()].copy_from_slice(p);
-        pad[i * t..i * t + p.len() / f]
-            .iter_mut()
-            .for_each(|m| *m = false);
-    }
-    (
-        Tensor::from_data(TensorData::new(x, [b, t, f]), device),
-        Tensor::from_data(TensorData::new(pad, [b, t]), device),
-    )
-}
-
-impl Corpus {
-    pub fn batch(&self, items: &[usize], device: &Device) -> SpeakerBatch {
-        let paths: Vec<&[f32]> = items
-            .iter()
-            .map(|&i| self.paths[self.instructions[i].0].as_slice())
-            .collect();
-        let (steps, step_mask) = path_batch(&paths, self.step_dim, device);
-        let b = items.len();
-        let l = items
-            .iter()
-            .map(|&i| self.instructions[i].1.len() - 1)
-            .max()
-            .unwrap_or(1);
-        let mut input = vec![PAD as i64; b * l];
-        let mut target = vec![PAD as i64; b * l];
-        let mut mask = vec![false; b * l];
-        for (r, &i) in items.iter().enumerate() {
-            let ids = &self.instructions[i].1;
-            for k in 0..ids.len() - 1 {
-                input[r * l + k] = ids[k] as i64;
-                target[r * l + k] = ids[k + 1] as i64;
-                mask[r * l + k] = true;
-            }
-        }
-        SpeakerBatch {
-            steps,
-            step_mask,
-            words: Tensor::from_data(TensorData::new(input, [b, l]), device),
-            word_mask: Tensor::from_data(TensorData::new(mask, [b, l]), device),
-            targets: Tensor::from_data(TensorData::new(target, [b * l]), device),
-        }
-    }
-}
-
-impl Corpus {
-    /// Words to predict (targets that are not padding) of instruction `i`.
-    fn targets(&self, i: usize) -> usize {
-        self.instructions[i].1.len() - 1
-    }
-
-    /// An epoch's batches: the instructions shuffled, then in pools of 32 batches sorted by
-    /// length so that a batch pads little, and the batches shuffled.
-    pub fn epoch_batches(&self, b: usize, rng: &mut ChaCha8Rng) -> Vec<Vec<usize>> {
-        let mut order: Vec<usize> = (0..self.instructions.len()).collect();
-        order.shuffle(rng);
-        let mut batches = Vec::new();
-        for pool in order.chunks_mut(32 * b) {
-            pool.sort_by_key(|&i| self.targets(i));
-            batches.extend(pool.chunks(b).map(<[usize]>::to_vec));
-        }
-        batches.shuffle(rng);
-        batches
-    }
-}
 
 /// A batch's loss and gradients over `workers` threads ([`on_workers`]), each differentiating
 /// its share on its own copy of `net`, weighted by its share of the batch's words so that the
@@ -385,7 +222,7 @@ pub fn fit(setup: &Setup, cfg: &SpeakerConfig, hooks: &dyn FitHooks) -> Result<V
         let improved = bleu > best;
         if improved {
             best = bleu;
-            let name = super::fit::features_name(setup);
+            let name = features_name(setup);
             file::save(
                 &valid,
                 &net_cfg,

@@ -4,10 +4,12 @@
 //!
 //! - [`vocab`]: words; [`bleu`]: the speaker's metric; [`steps`]: a path as the speaker reads
 //!   it; [`file`]: its weights, vocabulary and config in one safetensors file.
-//! - [`fit`]: training on a split's instructions, validated by loss and BLEU;
+//! - [`corpus`]: a split's paths and instructions in padded batches; [`fit`]: training on a
+//!   split's instructions, validated by loss and BLEU;
 //!   [`write`]: path sampling and the augmented R2R file.
 
 pub mod bleu;
+pub mod corpus;
 pub mod file;
 pub mod fit;
 pub mod steps;

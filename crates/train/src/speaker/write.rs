@@ -3,8 +3,8 @@
 //! and goal of a path of any split, each given an instruction by the speaker and written as
 //! an R2R file that `data.augment` reads.
 
+use super::corpus::{features_name, path_batch, rows};
 use super::file::SpeakerFile;
-use super::fit::{features_name, path_batch, rows};
 use super::vocab::{BOS, EOS};
 use super::SpeakerConfig;
 use crate::error::{Result, TrainError};
