@@ -4,8 +4,9 @@
 use crate::run::{load_config, open_setup, ConfigArgs};
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
+use me_train::config::RunConfig;
 use me_train::speaker::fit::{fit, EpochLog, FitHooks};
-use me_train::speaker::{file, write};
+use me_train::speaker::{file, write, SpeakerConfig};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -94,6 +95,16 @@ fn bar(len: u64) -> ProgressBar {
     pb
 }
 
+/// The run config with the command line's overrides of its `speaker` section, checked again.
+fn speaker_config(args: &ConfigArgs, edit: impl FnOnce(&mut SpeakerConfig)) -> Result<RunConfig> {
+    let mut c = load_config(args)?;
+    edit(&mut c.speaker);
+    c.speaker
+        .validate()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
+    Ok(c)
+}
+
 pub fn run(cmd: SpeakerCommand) -> Result<ExitCode> {
     match cmd {
         SpeakerCommand::Train {
@@ -101,16 +112,14 @@ pub fn run(cmd: SpeakerCommand) -> Result<ExitCode> {
             out,
             epochs,
         } => {
-            let mut c = load_config(&config)?;
-            if let Some(o) = out {
-                c.speaker.out = o;
-            }
-            if let Some(e) = epochs {
-                c.speaker.epochs = e;
-            }
-            c.speaker
-                .validate()
-                .map_err(|e| anyhow::anyhow!("{}: {e}", config.config.display()))?;
+            let c = speaker_config(&config, |s| {
+                if let Some(o) = out {
+                    s.out = o;
+                }
+                if let Some(e) = epochs {
+                    s.epochs = e;
+                }
+            })?;
             let cfg = c.speaker.clone();
             let setup = open_setup(c)?;
             let hooks = Bars { bar: bar(1) };
@@ -136,20 +145,18 @@ pub fn run(cmd: SpeakerCommand) -> Result<ExitCode> {
             paths,
             temperature,
         } => {
-            let mut c = load_config(&config)?;
-            if let Some(p) = paths {
-                c.speaker.paths = p;
-            }
-            if let Some(t) = temperature {
-                c.speaker.temperature = t;
-            }
-            c.speaker
-                .validate()
-                .map_err(|e| anyhow::anyhow!("{}: {e}", config.config.display()))?;
+            let c = speaker_config(&config, |s| {
+                if let Some(p) = paths {
+                    s.paths = p;
+                }
+                if let Some(t) = temperature {
+                    s.temperature = t;
+                }
+            })?;
             let cfg = c.speaker.clone();
-            let device = c.model.device.device(false);
+            // The speaker first: a wrong file fails before the world loads.
+            let spk = file::load(&speaker, &c.model.device.device(false))?;
             let setup = open_setup(c)?;
-            let spk = file::load(&speaker, &device)?;
             let pb = bar(cfg.paths as u64);
             pb.set_message("writing instructions");
             let report = write::write_augmented(&setup, &spk, &cfg, &out, &|d, _| {

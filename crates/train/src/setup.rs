@@ -49,6 +49,8 @@ pub struct Setup {
     pub match_words: Option<Arc<NameEmbeddings>>,
     /// The fitted path score of the `learned` policy (`sos.learned_model`).
     pub learned: Option<LearnedScore>,
+    /// The augmented training episodes of `data.augment` (none without it), read once.
+    pub augmented: Vec<Episode>,
 }
 
 /// `sos.learned_model`, refused when it was fitted on other boxes or tokens than `sos` gives
@@ -186,7 +188,7 @@ impl Views {
     fn open(
         config: &RunConfig,
         loaded: &Loaded,
-        dir: Option<&Path>,
+        (dir, augmented): (Option<&Path>, &[Episode]),
         language: &Language,
         phase: &dyn Fn(&str),
     ) -> Result<Self> {
@@ -230,7 +232,6 @@ impl Views {
                 let words = if config.data.word_match {
                     phase("embedding instruction words");
                     let mut vocab = instruction_vocabulary(loaded, config.data.dataset)?;
-                    let augmented = load_augmented(loaded, &config.data, dir)?;
                     vocab.extend(me_env::word_match::vocabulary(
                         augmented.iter().map(|e| e.instruction.as_str()),
                     ));
@@ -320,7 +321,8 @@ impl Setup {
         phase("loading the world");
         let loaded = Loaded::open(dir, &config.data.synth, true)?;
         let language = Language::open(dir, &config.model)?;
-        let views = Views::open(&config, &loaded, dir, &language, phase)?;
+        let augmented = load_augmented(&loaded, &config.data, dir)?;
+        let views = Views::open(&config, &loaded, (dir, &augmented), &language, phase)?;
         let match_words = views.words.filter(|_| grounds(dataset));
         let m = &config.model;
         if m.tune_language_layers > language.bert.layers {
@@ -362,6 +364,7 @@ impl Setup {
             names: views.names,
             match_words,
             learned,
+            augmented,
         })
     }
 
@@ -376,12 +379,6 @@ impl Setup {
 
     pub fn episodes(&self, split: &str) -> Result<Vec<Episode>> {
         Ok(self.loaded.episodes(self.dataset, split)?)
-    }
-
-    /// The augmented training episodes of `data.augment` (none without it).
-    pub fn augmented(&self) -> Result<Vec<Episode>> {
-        let dir = data_dir(&self.config)?;
-        load_augmented(&self.loaded, &self.config.data, dir)
     }
 
     /// The loop's view of each episode: nodes, tokens, object references.

@@ -90,12 +90,11 @@ pub struct TrainReport {
     pub seconds: f64,
 }
 
-/// A run's training episodes, its augmented ones (`data.augment`) and its validation splits
-/// (a subset of `train.eval_episodes`).
+/// A run's training episodes, the loop's view of its augmented ones (`Setup::augmented`) and
+/// its validation splits (a subset of `train.eval_episodes`).
 struct RunData {
     train: Vec<Episode>,
     infos: Vec<EpisodeInfo>,
-    augmented: Vec<Episode>,
     augmented_infos: Vec<EpisodeInfo>,
     splits: Vec<(String, Vec<Episode>, Vec<EpisodeInfo>)>,
 }
@@ -111,8 +110,7 @@ impl RunData {
             )));
         }
         let infos = setup.prepare(&train)?;
-        let augmented = setup.augmented()?;
-        let augmented_infos = setup.prepare(&augmented)?;
+        let augmented_infos = setup.prepare(&setup.augmented)?;
         let mut splits = Vec::new();
         for s in &c.data.val_splits {
             let eps = eval_subset(setup.episodes(s)?, c.train.eval_episodes);
@@ -122,7 +120,6 @@ impl RunData {
         Ok(RunData {
             train,
             infos,
-            augmented,
             augmented_infos,
             splits,
         })
@@ -317,24 +314,21 @@ pub fn train(
     };
     // The augmented episodes in epochs of their own, from a seed of their own.
     let mut augmented_batches = Batches {
-        n: data.augmented.len(),
+        n: setup.augmented.len(),
         seed: derived_seed(c.seed, "augment", 0),
         epoch: usize::MAX,
         perm: Vec::new(),
     };
     let n_aug =
-        crate::augment::augmented_count(t.batch_size, t.augment_share, data.augmented.len());
+        crate::augment::augmented_count(t.batch_size, t.augment_share, setup.augmented.len());
     let total = t.iters + t.a2c_iters;
     let mut last_eval = Vec::new();
     for it in state.iter..total {
         let idx = batches.get(it, t.batch_size - n_aug);
-        let aug = match n_aug {
-            0 => Vec::new(),
-            k => augmented_batches.get(it, k),
-        };
+        let aug = augmented_batches.get(it, n_aug);
         let mut eps: Vec<Episode> = idx.iter().map(|&i| data.train[i].clone()).collect();
         let mut infos: Vec<EpisodeInfo> = idx.iter().map(|&i| data.infos[i].clone()).collect();
-        eps.extend(aug.iter().map(|&i| data.augmented[i].clone()));
+        eps.extend(aug.iter().map(|&i| setup.augmented[i].clone()));
         infos.extend(aug.iter().map(|&i| data.augmented_infos[i].clone()));
         let log;
         (agent, log) = update(

@@ -5,7 +5,9 @@
 //! length of the step, and whether this is the last node. EnvDrop's speaker reads the action
 //! view and the panorama at each step; the four directions keep the row small.
 
-use me_env::geometry::{elevation_of, heading_of, sub, view_index, wrap_pi, HEADINGS, VIEWS};
+use me_env::geometry::{
+    distance, elevation_of, heading_of, sub, view_index, wrap_pi, HEADINGS, VIEWS,
+};
 use me_env::NavGraph;
 
 /// Width of the move part of a row: sin and cos of the turn, elevation, metres / 3, last.
@@ -60,11 +62,8 @@ pub fn path_steps<E>(
         previous = h;
         let (elevation, metres) = match path.get(t + 1) {
             Some(&next) => {
-                let d = sub(graph.position(next), graph.position(node));
-                (
-                    elevation_of(d),
-                    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt(),
-                )
+                let (from, to) = (graph.position(node), graph.position(next));
+                (elevation_of(sub(to, from)), distance(from, to))
             }
             None => (0.0, 0.0),
         };
