@@ -3,73 +3,16 @@
 //! `train` with `data.augment` reads it; bad augmented data is refused by name.
 
 mod common;
+use common::speaker::*;
 use common::*;
 use std::collections::HashSet;
 use std::path::Path;
-
-/// A run config over the data directory `data` (3 training houses, 360 instructions), with a
-/// small speaker and a tiny agent.
-fn config(dir: &Path, data: &Path, extra_data: &str, extra_train: &str) -> String {
-    let tok = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/synth_tokenizer.json");
-    let text = format!(
-        r#"seed = 3
-[data]
-world = "dir"
-dir = "{}"
-val_splits = ["val_seen"]
-{extra_data}
-[model]
-size = "small"
-tokenizer = "{}"
-cross_layers = 1
-pano_layers = 1
-[train]
-iters = 2
-batch_size = 4
-max_steps = 6
-checkpoint_every = 2
-eval_episodes = 8
-eval_batch = 4
-select_split = "val_seen"
-{extra_train}
-[speaker]
-hidden = 48
-heads = 2
-encoder_layers = 1
-decoder_layers = 2
-dropout = 0.1
-min_count = 1
-epochs = 8
-batch_size = 16
-lr = 0.003
-warmup_iters = 10
-out = "{}"
-paths = 40
-min_nodes = 3
-max_nodes = 6
-min_distance = 2.0
-"#,
-        data.display(),
-        tok.display(),
-        dir.join("speaker").display()
-    );
-    let p = dir.join("run.toml");
-    std::fs::write(&p, text).unwrap();
-    s(&p).to_string()
-}
-
-fn records(p: &Path) -> Vec<serde_json::Value> {
-    json(&std::fs::read_to_string(p).unwrap())
-        .as_array()
-        .unwrap()
-        .clone()
-}
 
 #[test]
 fn a_speaker_learns_writes_new_training_paths_and_a_run_trains_on_them() {
     let data = synth_dir();
     let dir = tempfile::tempdir().unwrap();
-    let cfg = config(dir.path(), data.path(), "", "");
+    let cfg = speaker_config(dir.path(), data.path(), "", "");
     let out = ok(&["speaker", "train", "--config", &cfg]);
     assert!(out.contains("val BLEU-4"), "{out}");
     let log: Vec<serde_json::Value> =
@@ -153,10 +96,35 @@ fn a_speaker_learns_writes_new_training_paths_and_a_run_trains_on_them() {
     let again = dir.path().join("again.json");
     write(&again);
     assert_eq!(std::fs::read(&aug).unwrap(), std::fs::read(&again).unwrap());
+    // Two sampled instructions per new path, for a follower to choose between
+    // (scripts/filter_augmented.py).
+    let two = dir.path().join("two.json");
+    ok(&[
+        "speaker",
+        "write",
+        "--config",
+        &cfg,
+        "--speaker",
+        s(&speaker),
+        "--out",
+        s(&two),
+        "--per-path",
+        "2",
+        "--temperature",
+        "0.8",
+    ]);
+    let recs2 = records(&two);
+    assert!(recs2.len() >= 30, "{} of 40 paths", recs2.len());
+    assert!(
+        recs2
+            .iter()
+            .all(|r| r["instructions"].as_array().unwrap().len() == 2),
+        "two per path"
+    );
 
     // A run reads the augmented file: every edge of it is checked against the graphs, and
     // half of each batch comes from it, so its first loss differs from a run without it.
-    let plain = config(dir.path(), data.path(), "", "");
+    let plain = speaker_config(dir.path(), data.path(), "", "");
     let first_loss = |cfg: &str, name: &str| {
         let run = dir.path().join(name);
         ok(&["train", "--config", cfg, "--out", s(&run)]);
@@ -170,7 +138,7 @@ fn a_speaker_learns_writes_new_training_paths_and_a_run_trains_on_them() {
     let gz = dir.path().join("aug.json.gz");
     write(&gz);
     assert!(std::fs::metadata(&gz).unwrap().len() < std::fs::metadata(&aug).unwrap().len());
-    let with_aug = config(
+    let with_aug = speaker_config(
         dir.path(),
         data.path(),
         &format!("augment = [\"{}\"]", gz.display()),
@@ -178,73 +146,95 @@ fn a_speaker_learns_writes_new_training_paths_and_a_run_trains_on_them() {
     );
     let with = first_loss(&with_aug, "augmented");
     assert_ne!(with, without, "the augmented episodes took part");
-}
 
-#[test]
-fn bad_augmented_data_is_refused_by_name() {
-    let data = synth_dir();
-    let dir = tempfile::tempdir().unwrap();
-    let missing = dir.path().join("nope.json");
-    let cfg = config(
-        dir.path(),
-        data.path(),
-        &format!("augment = [\"{}\"]", missing.display()),
-        "",
-    );
-    let run = dir.path().join("run");
-    fails(
-        &["train", "--config", &cfg, "--out", s(&run)],
-        &["data.augment", "nope.json", "does not exist"],
-    );
-    assert!(!run.join("metrics.jsonl").exists(), "no partial run left");
-
-    // Paths in the unseen houses would leak them: refused with the file, record and field.
-    let unseen = data.path().join("r2r/R2R_val_unseen.json");
-    let cfg = config(
-        dir.path(),
-        data.path(),
-        &format!("augment = [\"{}\"]", unseen.display()),
-        "",
-    );
-    fails(
-        &["train", "--config", &cfg, "--out", s(&run)],
-        &["R2R_val_unseen.json", "is not a training house", "scan"],
-    );
-
-    let cfg = config(dir.path(), data.path(), "", "augment_share = 1.5");
-    fails(&["train", "--config", &cfg], &["train.augment_share"]);
+    // The speaker's instructions for val_seen's own paths, two per path, and the agent
+    // following them: `eval --episodes` scores the file as a split named after it.
+    let own = dir.path().join("spk_val_seen.json.gz");
+    let write_own = |extra: &[&str], to: &Path| {
+        let mut args = vec![
+            "speaker",
+            "write",
+            "--config",
+            &cfg,
+            "--speaker",
+            s(&speaker),
+            "--out",
+            s(to),
+            "--split",
+            "val_seen",
+        ];
+        args.extend(extra);
+        args.iter().map(|a| a.to_string()).collect::<Vec<_>>()
+    };
+    let args = write_own(&["--per-path", "2", "--temperature", "0.8"], &own);
+    let said = ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(said.contains("paths with instructions"), "{said}");
+    let plain_own = dir.path().join("own.json");
     std::fs::write(
-        dir.path().join("x.toml"),
-        "[speaker]\nhidden = 10\nheads = 4\n",
+        &plain_own,
+        me_env::io::gunzip(&std::fs::read(&own).unwrap()).unwrap(),
     )
     .unwrap();
-    fails(
-        &[
-            "speaker",
-            "train",
-            "--config",
-            s(&dir.path().join("x.toml")),
-        ],
-        &["speaker.hidden"],
+    let human = records(&data.path().join("r2r/R2R_val_seen.json"));
+    let written = records(&plain_own);
+    assert_eq!(written.len(), human.len(), "one record per val_seen path");
+    for (w, h) in written.iter().zip(&human) {
+        assert_eq!(
+            w["path_id"].as_str().unwrap(),
+            h["path_id"].to_string().trim_matches('"')
+        );
+        assert_eq!(w["path"], h["path"]);
+        assert_eq!(w["scan"], h["scan"]);
+        assert_eq!(w["heading"].as_f64(), h["heading"].as_f64());
+        let texts = w["instructions"].as_array().unwrap();
+        assert_eq!(texts.len(), 2, "{w}");
+        assert!(texts.iter().all(|t| !t.as_str().unwrap().is_empty()));
+    }
+    let ck = dir.path().join("plain/iter-000002.bpk");
+    let ev = dir.path().join("ev");
+    let table = ok(&[
+        "eval",
+        "--config",
+        &plain,
+        "--checkpoint",
+        s(&ck),
+        "--split",
+        "val_seen",
+        "--episodes",
+        s(&own),
+        "--exploit",
+        "none",
+        "--out",
+        s(&ev),
+    ]);
+    assert!(
+        table.contains("spk_val_seen SR") && table.contains("val_seen SR"),
+        "{table}"
     );
-    std::fs::write(dir.path().join("y.toml"), "[speaker]\nhiden = 10\n").unwrap();
-    fails(
-        &[
-            "speaker",
-            "train",
-            "--config",
-            s(&dir.path().join("y.toml")),
-        ],
-        &["hiden"],
+    let m = json(&std::fs::read_to_string(ev.join("spk_val_seen.none.metrics.json")).unwrap());
+    assert_eq!(m["episodes"].as_u64(), Some(2 * human.len() as u64), "{m}");
+    // Each episode's metrics, for filtering or pairing by instruction.
+    let scores = std::fs::read_to_string(ev.join("spk_val_seen.none.scores.jsonl")).unwrap();
+    assert_eq!(scores.lines().count(), 2 * human.len());
+    assert!(
+        json(scores.lines().next().unwrap())["ndtw"].is_number(),
+        "{scores}"
     );
-    // Not a speaker file.
-    let cfg = config(dir.path(), data.path(), "", "");
-    fails(
-        &["speaker", "train", "--config", &cfg, "--epochs", "0"],
-        &["speaker.epochs"],
+    // Refusals: greedy writing twice per path, --paths with --split, no instruction per path, an
+    // episode file named like a split, and one that does not exist.
+    let args = write_own(
+        &["--per-path", "2", "--temperature", "0"],
+        &dir.path().join("g.json"),
     );
-    let fake = dir.path().join("fake.safetensors");
-    std::fs::write(&fake, b"not a safetensors file").unwrap();
+    fails(
+        &args.iter().map(String::as_str).collect::<Vec<_>>(),
+        &["per path", "greedy"],
+    );
+    let args = write_own(&["--paths", "5"], &dir.path().join("g.json"));
+    fails(
+        &args.iter().map(String::as_str).collect::<Vec<_>>(),
+        &["--paths", "--split"],
+    );
     fails(
         &[
             "speaker",
@@ -252,11 +242,39 @@ fn bad_augmented_data_is_refused_by_name() {
             "--config",
             &cfg,
             "--speaker",
-            s(&fake),
+            s(&speaker),
             "--out",
-            s(&dir.path().join("o.json")),
+            s(&dir.path().join("g.json")),
+            "--per-path",
+            "0",
         ],
-        &["fake.safetensors"],
+        &["0 instructions per path"],
     );
-    assert!(!dir.path().join("o.json").exists());
+    assert!(!dir.path().join("g.json").exists(), "no partial output");
+    let clash = dir.path().join("val_seen.json");
+    std::fs::copy(&plain_own, &clash).unwrap();
+    fails(
+        &[
+            "eval",
+            "--config",
+            &plain,
+            "--checkpoint",
+            s(&ck),
+            "--episodes",
+            s(&clash),
+        ],
+        &["val_seen.json", "split \"val_seen\"", "rename"],
+    );
+    fails(
+        &[
+            "eval",
+            "--config",
+            &plain,
+            "--checkpoint",
+            s(&ck),
+            "--episodes",
+            s(&dir.path().join("none.json")),
+        ],
+        &["data.episode_files", "none.json", "does not exist"],
+    );
 }

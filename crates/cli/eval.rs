@@ -2,14 +2,15 @@
 //! Table 3 layout), and the blindness check (`--blind`: the same with zeroed view features).
 
 use crate::blindness;
+use crate::eval_table::eval_table;
 use crate::run::{load_config, open_setup, ConfigArgs};
-use crate::table;
 use anyhow::{anyhow, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use me_env::features::FeatureSource;
 use me_env::io::write_atomic;
 use me_report::record::{exploited_share, stopped_at_threshold};
 use me_train::config::{valid_explore_gate, valid_stop_threshold, PAPER_EXPLORE_GATE};
+use me_train::episode_files::split_name;
 use me_train::evaluate::Evaluator;
 use me_train::exploit::ExploitPolicy;
 use me_train::language::WordCache;
@@ -27,9 +28,15 @@ pub struct EvalArgs {
     /// Weights: a run's `.bpk` (iter-*.bpk, best.bpk) or an exported `.safetensors`.
     #[arg(long, value_name = "FILE")]
     pub checkpoint: PathBuf,
-    /// Comma-separated splits.
-    #[arg(long, default_value = "val_seen,val_unseen")]
-    pub split: String,
+    /// Comma-separated splits [default: val_seen,val_unseen, or none with --episodes].
+    #[arg(long)]
+    pub split: Option<String>,
+    /// Episode files in the data set's format (gzip when `*.gz`), comma-separated, each
+    /// evaluated as a split named by its file name without `.json`/`.gz` (added to
+    /// `data.episode_files`): e.g. the speaker's instructions for val_seen's paths from
+    /// `speaker write --split val_seen`, against the human ones.
+    #[arg(long, value_name = "FILES")]
+    pub episodes: Option<String>,
     /// Exploitation policies, comma-separated: none, homing, jump, random, spatial, spectral,
     /// learned (needs `sos.learned_model`), oracle; or `all` (the paper's Table 3 layout, with
     /// `learned` after `spectral` when the config names a model). Default: the config's
@@ -141,6 +148,15 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     if !a.checkpoint.is_file() {
         return Err(anyhow!("{}: no such checkpoint", a.checkpoint.display()));
     }
+    let files: Vec<PathBuf> = a
+        .episodes
+        .iter()
+        .flat_map(|l| l.split(','))
+        .map(|f| PathBuf::from(f.trim()))
+        .collect();
+    let splits = eval_splits(a.split.as_deref(), &files)?;
+    let splits: Vec<&str> = splits.iter().map(String::as_str).collect();
+    c.data.episode_files.extend(files);
     let mut setup = open_setup(c)?;
     let device = setup.config.model.device.device(false);
     let agent = load_agent(&setup, &device, &a.checkpoint)
@@ -150,7 +166,6 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
         .clone()
         .unwrap_or_else(|| a.checkpoint.parent().unwrap_or(Path::new(".")).join("eval"));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let splits: Vec<&str> = a.split.split(',').map(str::trim).collect();
     let mut all = Vec::new();
     // The agent is fixed: each instruction is encoded once for every split and policy.
     let language = WordCache::frozen();
@@ -235,6 +250,30 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The splits to evaluate: `--split` (default val_seen and val_unseen, or none when there are
+/// episode files), then each episode file by its split name.
+fn eval_splits(split: Option<&str>, files: &[PathBuf]) -> Result<Vec<String>> {
+    let default = if files.is_empty() {
+        "val_seen,val_unseen"
+    } else {
+        ""
+    };
+    let splits: Vec<String> = split
+        .unwrap_or(default)
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(String::from)
+        .chain(files.iter().map(|f| split_name(f)))
+        .collect();
+    if splits.is_empty() {
+        return Err(anyhow!(
+            "nothing to evaluate: name splits (--split) or episode files (--episodes)"
+        ));
+    }
+    Ok(splits)
+}
+
 /// `--exploit`: the config's policy, a comma-separated list, or `all` (Table 3, with `learned`
 /// after `spectral` when the config names a model).
 fn parse_policies(
@@ -288,7 +327,8 @@ impl EvalRun<'_> {
     }
 
     /// Evaluates, writes `{split}.{policy}[.blind].{predictions.json, episodes.jsonl,
-    /// metrics.json}` and returns the metrics entry.
+    /// metrics.json}` (and `scores.jsonl`, each episode's metrics, when the split has goals)
+    /// and returns the metrics entry.
     fn evaluate(
         &self,
         evaluator: &Evaluator,
@@ -320,6 +360,13 @@ impl EvalRun<'_> {
             .map(|x| serde_json::to_string(x).map(|s| s + "\n"))
             .collect::<Result<_, _>>()?;
         write_atomic(&file("episodes.jsonl"), lines.as_bytes())?;
+        if let Some((_, per)) = &r.scored {
+            let lines: String = per
+                .iter()
+                .map(|x| serde_json::to_string(x).map(|s| s + "\n"))
+                .collect::<Result<_, _>>()?;
+            write_atomic(&file("scores.jsonl"), lines.as_bytes())?;
+        }
         let metrics = r.scored.as_ref().map(|(s, _)| s);
         let entry = json!({
             "split": self.split, "exploit": name, "episodes": eps.len(),
@@ -340,60 +387,4 @@ impl EvalRun<'_> {
         )?;
         Ok(entry)
     }
-}
-
-/// Table 3's layout (Table 4's for SOON): one row per policy, the metric columns of each split
-/// side by side; with grounding, the chance level of a random object at the same stops.
-fn eval_table(all: &[Value], dataset: me_env::Dataset) -> String {
-    let cols: &[&str] = match dataset {
-        me_env::Dataset::Reverie => &["sr", "spl", "rgs", "rgspl", "chance", "osr", "tl"],
-        me_env::Dataset::Soon => &["sr", "spl", "osr", "fsr", "fspl", "chance"],
-        me_env::Dataset::R2r => &["sr", "spl", "osr", "tl", "ne"],
-    };
-    let mut splits: Vec<&str> = Vec::new();
-    let mut policies: Vec<&str> = Vec::new();
-    for e in all {
-        let s = e["split"].as_str().unwrap_or("");
-        let p = e["exploit"].as_str().unwrap_or("");
-        if !splits.contains(&s) {
-            splits.push(s);
-        }
-        if !policies.contains(&p) {
-            policies.push(p);
-        }
-    }
-    let mut header = vec!["exploit".to_string()];
-    for s in &splits {
-        header.extend(cols.iter().map(|&c| match (c, dataset) {
-            ("chance", me_env::Dataset::Soon) => format!("{s} FSR@random"),
-            ("chance", _) => format!("{s} RGS@random"),
-            _ => format!("{s} {}", c.to_uppercase()),
-        }));
-    }
-    header.push("episodes/s".into());
-    let rows: Vec<Vec<String>> = policies
-        .iter()
-        .map(|p| {
-            let mut row = vec![p.to_string()];
-            let (mut n, mut secs) = (0.0, 0.0);
-            for s in &splits {
-                let e = all.iter().find(|e| e["split"] == *s && e["exploit"] == *p);
-                for c in cols {
-                    let v = match *c {
-                        "chance" => e.and_then(|e| e["chance_grounding"].as_f64()),
-                        _ => e.and_then(|e| e["metrics"][c].as_f64()),
-                    };
-                    row.push(v.map_or("-".into(), table::num));
-                }
-                if let Some(e) = e {
-                    n += e["episodes"].as_f64().unwrap_or(0.0);
-                    secs += e["seconds"].as_f64().unwrap_or(0.0);
-                }
-            }
-            row.push(format!("{:.1}", n / secs.max(1e-9)));
-            row
-        })
-        .collect();
-    let h: Vec<&str> = header.iter().map(String::as_str).collect();
-    table::render(&h, &rows)
 }

@@ -8,6 +8,7 @@ mod bench_train;
 mod blindness;
 mod data;
 mod eval;
+mod eval_table;
 mod features;
 mod pictures;
 mod run;

@@ -33,7 +33,9 @@ pub enum SpeakerCommand {
     /// Sample new paths in the training houses (`speaker.paths` of `speaker.min_nodes` to
     /// `max_nodes` nodes and at least `min_distance` m, none with the ends of a path of any
     /// split), write the speaker's instruction for each and save them as an R2R file that a
-    /// run reads with `data.augment = ["FILE"]`.
+    /// run reads with `data.augment = ["FILE"]`. With `--split`, write instead for that
+    /// split's own paths, which the agent then follows with `eval --episodes FILE`: how well
+    /// it follows the speaker, next to the human instructions of the same paths.
     ///
     /// Example: `meta-explore speaker write --config configs/r2r_speaker.toml --data-dir DIR
     /// --speaker checkpoints/speaker_r2r/speaker.safetensors --out aug.json`
@@ -52,6 +54,13 @@ pub enum SpeakerCommand {
         /// Override `speaker.temperature` (0: the likeliest words).
         #[arg(long)]
         temperature: Option<f64>,
+        /// Write for this split's paths (one record per path, with its id and start heading)
+        /// instead of sampling new ones.
+        #[arg(long)]
+        split: Option<String>,
+        /// Instructions per path, sampled at the temperature (R2R has 3).
+        #[arg(long, default_value_t = 1)]
+        per_path: usize,
     },
 }
 
@@ -144,7 +153,14 @@ pub fn run(cmd: SpeakerCommand) -> Result<ExitCode> {
             out,
             paths,
             temperature,
+            split,
+            per_path,
         } => {
+            if split.is_some() && paths.is_some() {
+                return Err(anyhow::anyhow!(
+                    "--paths samples new paths; --split writes for the split's own: use one"
+                ));
+            }
             let c = speaker_config(&config, |s| {
                 if let Some(p) = paths {
                     s.paths = p;
@@ -159,14 +175,19 @@ pub fn run(cmd: SpeakerCommand) -> Result<ExitCode> {
             let setup = open_setup(c)?;
             let pb = bar(cfg.paths as u64);
             pb.set_message("writing instructions");
-            let report = write::write_augmented(&setup, &spk, &cfg, &out, &|d, _| {
+            let tick = |d: usize, n: usize| {
+                pb.set_length(n as u64);
                 pb.set_position(d as u64)
-            })?;
+            };
+            let report = match &split {
+                Some(s) => write::write_for_split(&setup, &spk, &cfg, (s, per_path), &out, &tick)?,
+                None => write::write_augmented(&setup, &spk, &cfg, per_path, &out, &tick)?,
+            };
             pb.finish_and_clear();
             println!("{}", serde_json::to_string(&report)?);
             println!(
-                "{} paths with instructions ({} left out: nothing written), {:.1} words on \
-                 average, {} distinct instructions -> {}",
+                "{} paths with instructions ({} instructions left out: nothing written), {:.1} \
+                 words on average, {} distinct instructions -> {}",
                 report.paths,
                 report.empty,
                 report.mean_words,

@@ -16,6 +16,8 @@ val_unseen_paths_per_house = 2
 instructions_per_path = 1
 ";
 
+pub mod speaker;
+
 pub fn bin() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_meta-explore"));
     c.env_remove("METAEXPLORE_DATA");

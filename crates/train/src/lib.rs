@@ -27,6 +27,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod decide;
 pub mod ema;
+pub mod episode_files;
 pub mod error;
 pub mod evaluate;
 pub mod expert;

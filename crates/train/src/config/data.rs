@@ -68,6 +68,11 @@ pub struct DataConfig {
     /// only, mixed into each batch by `train.augment_share`. Relative paths resolve against
     /// the data directory when it holds them, else the working directory.
     pub augment: Vec<PathBuf>,
+    /// Episode files in the data set's format (gzip when `*.gz`), each a split of its own
+    /// named by its file name without `.json`/`.gz` (e.g. the speaker's instructions for
+    /// val_seen's paths, `speaker write --split val_seen`), for `val_splits` and `eval`
+    /// (`eval --episodes` adds to it). Any house of the world; relative paths as `augment`.
+    pub episode_files: Vec<PathBuf>,
 }
 
 impl Default for DataConfig {
@@ -84,6 +89,7 @@ impl Default for DataConfig {
             objpos: ObjposConfig::default(),
             synth: SynthConfig::default(),
             augment: Vec::new(),
+            episode_files: Vec::new(),
         }
     }
 }

@@ -103,28 +103,26 @@ pub struct AugRecord {
 #[derive(Debug, Clone, Serialize)]
 pub struct WriteReport {
     pub paths: usize,
-    /// Paths left out because the speaker wrote nothing for them.
+    /// Instructions left out because the speaker wrote nothing (a path without any is left
+    /// out).
     pub empty: usize,
     pub mean_words: f64,
     pub distinct_instructions: usize,
 }
 
-/// Samples `cfg.paths` paths in the run's training houses and writes the speaker's
-/// instruction for each to `out` as an R2R file (atomically; gzip when it ends in `.gz`). `progress(done, total)`.
+/// Samples `cfg.paths` paths in the run's training houses and writes `per_path` of the
+/// speaker's instructions for each to `out` as an R2R file (atomically; gzip when it ends in
+/// `.gz`). `progress(done, total)` counts paths.
 pub fn write_augmented(
     setup: &Setup,
     speaker: &SpeakerFile,
     cfg: &SpeakerConfig,
+    per_path: usize,
     out: &Path,
     progress: &dyn Fn(usize, usize),
 ) -> Result<WriteReport> {
-    let want = features_name(setup);
-    if speaker.features != want {
-        return Err(TrainError::Invalid(format!(
-            "the speaker read features {} but this config's are {want} (data.features)",
-            speaker.features
-        )));
-    }
+    check_features(setup, speaker)?;
+    check_per_path(cfg, per_path)?;
     let world = &setup.loaded.world;
     let scans = setup.loaded.train_scans()?;
     let graphs: Vec<&NavGraph> = scans
@@ -140,20 +138,109 @@ pub fn write_augmented(
             }
         }
     }
-    let seed = setup.config.seed;
-    let mut rng = ChaCha8Rng::seed_from_u64(derived_seed(seed, "speaker-paths", 0));
-    let paths = sample_paths(&graphs, cfg.paths, cfg, &exclude, &mut rng);
+    let mut rng = ChaCha8Rng::seed_from_u64(derived_seed(setup.config.seed, "speaker-paths", 0));
+    let paths: Vec<(String, SampledPath)> =
+        sample_paths(&graphs, cfg.paths, cfg, &exclude, &mut rng)
+            .into_iter()
+            .enumerate()
+            .map(|(k, p)| (format!("aug{k}"), p))
+            .collect();
+    write_paths(setup, speaker, cfg, (&paths, per_path), out, progress)
+}
+
+/// The speaker's instructions for the paths of `split` itself, `per_path` of them per path
+/// (sampled at `cfg.temperature`), each record with the split's path id, path and start
+/// heading: `eval --episodes` then measures how well the agent follows the speaker on paths
+/// it also has human instructions for. `progress(done, total)` counts paths.
+pub fn write_for_split(
+    setup: &Setup,
+    speaker: &SpeakerFile,
+    cfg: &SpeakerConfig,
+    (split, per_path): (&str, usize),
+    out: &Path,
+    progress: &dyn Fn(usize, usize),
+) -> Result<WriteReport> {
+    check_features(setup, speaker)?;
+    check_per_path(cfg, per_path)?;
+    let world = &setup.loaded.world;
+    let mut seen = HashSet::new();
+    let mut paths = Vec::new();
+    for e in setup.episodes(split)? {
+        if !seen.insert(e.path_id.clone()) {
+            continue;
+        }
+        if !e.has_goal() {
+            return Err(TrainError::Invalid(format!(
+                "split {split} hides its paths (path {}): the speaker needs whole paths",
+                e.path_id
+            )));
+        }
+        let g = world.graph(&e.scan)?;
+        let nodes = e
+            .path
+            .iter()
+            .map(|v| g.require(v))
+            .collect::<me_env::Result<_>>()?;
+        let p = SampledPath {
+            scan: e.scan.clone(),
+            nodes,
+            heading: e.heading,
+        };
+        paths.push((e.path_id.clone(), p));
+    }
+    write_paths(setup, speaker, cfg, (&paths, per_path), out, progress)
+}
+
+/// Several instructions per path need sampled words.
+fn check_per_path(cfg: &SpeakerConfig, per_path: usize) -> Result<()> {
+    if per_path == 0 || (per_path > 1 && cfg.temperature == 0.0) {
+        return Err(TrainError::Invalid(format!(
+            "{per_path} instructions per path: use 1, or more with speaker.temperature above 0 \
+             (greedy writing gives the same one each time)"
+        )));
+    }
+    Ok(())
+}
+
+/// A speaker reads the features it was trained on.
+fn check_features(setup: &Setup, speaker: &SpeakerFile) -> Result<()> {
+    let want = features_name(setup);
+    if speaker.features != want {
+        return Err(TrainError::Invalid(format!(
+            "the speaker read features {} but this config's are {want} (data.features)",
+            speaker.features
+        )));
+    }
+    Ok(())
+}
+
+/// Writes `per_path` instructions for each `(path id, path)` and saves them as an R2R file
+/// (atomically; gzip when `out` ends in `.gz`). A path the speaker writes nothing for is
+/// left out; with several per path, only its empty instructions are.
+fn write_paths(
+    setup: &Setup,
+    speaker: &SpeakerFile,
+    cfg: &SpeakerConfig,
+    (paths, per_path): (&[(String, SampledPath)], usize),
+    out: &Path,
+    progress: &dyn Fn(usize, usize),
+) -> Result<WriteReport> {
+    let world = &setup.loaded.world;
     let device = setup.config.model.device.device(false);
     let f = speaker.config.step_dim;
     let mut records = Vec::with_capacity(paths.len());
-    let mut empty = 0;
-    let mut words = 0usize;
+    let (mut empty, mut words, mut written_total) = (0, 0usize, 0usize);
+    let seed = setup.config.seed;
     let mut draws = ChaCha8Rng::seed_from_u64(derived_seed(seed, "speaker-words", 0));
-    for (c, chunk) in paths.chunks(128).enumerate() {
-        let path_rows = chunk
-            .iter()
-            .map(|p| rows(setup, &p.scan, &p.nodes, p.heading))
-            .collect::<Result<Vec<_>>>()?;
+    // Chunks of whole paths, each path repeated `per_path` times in its batch.
+    let chunk_paths = (128 / per_path).max(1);
+    let mut done = 0;
+    for chunk in paths.chunks(chunk_paths) {
+        let mut path_rows = Vec::with_capacity(chunk.len() * per_path);
+        for (_, p) in chunk {
+            let r = rows(setup, &p.scan, &p.nodes, p.heading)?;
+            path_rows.extend(std::iter::repeat_n(r, per_path));
+        }
         let refs: Vec<&[f32]> = path_rows.iter().map(Vec::as_slice).collect();
         let (steps, mask) = path_batch(&refs, f, &device);
         let specials = (BOS, EOS, speaker.config.max_words);
@@ -161,30 +248,42 @@ pub fn write_augmented(
         let written = speaker
             .net
             .write(steps, mask, specials, cfg.temperature, &mut u);
-        for (k, (p, w)) in chunk.iter().zip(written).enumerate() {
-            let text = speaker.vocab.decode(&w);
-            if text.is_empty() {
-                empty += 1;
+        for ((id, p), texts) in chunk.iter().zip(written.chunks(per_path)) {
+            let instructions: Vec<String> = texts
+                .iter()
+                .map(|w| speaker.vocab.decode(w))
+                .filter(|t| !t.is_empty())
+                .collect();
+            empty += per_path - instructions.len();
+            if instructions.is_empty() {
                 continue;
             }
-            words += super::vocab::words(&text).len();
+            written_total += instructions.len();
+            words += instructions
+                .iter()
+                .map(|t| super::vocab::words(t).len())
+                .sum::<usize>();
             let g = world.graph(&p.scan)?;
             records.push(AugRecord {
                 scan: p.scan.clone(),
-                path_id: format!("aug{}", c * 128 + k),
+                path_id: id.clone(),
                 path: p.nodes.iter().map(|&n| g.id(n).to_string()).collect(),
                 heading: p.heading,
-                distance: g.dist(p.nodes[0], *p.nodes.last().unwrap()),
-                instructions: vec![text],
+                distance: p.nodes.windows(2).map(|w| g.dist(w[0], w[1])).sum(),
+                instructions,
             });
         }
-        progress((c * 128 + chunk.len()).min(paths.len()), paths.len());
+        done += chunk.len();
+        progress(done, paths.len());
     }
-    let distinct: HashSet<&str> = records.iter().map(|r| r.instructions[0].as_str()).collect();
+    let distinct: HashSet<&str> = records
+        .iter()
+        .flat_map(|r| r.instructions.iter().map(String::as_str))
+        .collect();
     let report = WriteReport {
         paths: records.len(),
         empty,
-        mean_words: words as f64 / records.len().max(1) as f64,
+        mean_words: words as f64 / written_total.max(1) as f64,
         distinct_instructions: distinct.len(),
     };
     let bytes = serde_json::to_vec(&records).expect("records serialise");

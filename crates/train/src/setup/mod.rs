@@ -2,23 +2,21 @@
 //! and its episodes, per-view features, the tokenizer, the agent's architecture, the Scene
 //! Object Spectrum of every viewpoint and the reference SOS of every category (Sec. 3.3).
 
+mod inputs;
+
 use crate::augment::load_augmented;
-use crate::config::{
-    FeatureKind, ModelConfig, ModelSize, RunConfig, WorldKind, NAMED_NEEDS_MINILM,
-};
+use crate::config::{RunConfig, WorldKind};
+use crate::episode_files::{load_episode_files, EpisodeFile};
 use crate::error::{Result, TrainError};
 use crate::exploit::PathScorer;
 use crate::grounding::soon_target;
-use crate::object_names::TextEmbedder;
+use inputs::{non_default, Language, Views};
 use me_env::episode::{SoonBox, Target};
-use me_env::features::{FeatureFile, FeatureSource};
+use me_env::features::FeatureSource;
 use me_env::names::NameEmbeddings;
-use me_env::scene_objects::dense_annotations;
 use me_env::source::Loaded;
 use me_env::word_match::MATCH_PARTS;
 use me_env::{Dataset, Episode};
-use me_model::lang::BertConfig;
-use me_model::layer::Activation;
 use me_model::tokenizer::InstructionTokenizer;
 use me_model::AgentConfig;
 use me_report::spectra::{build_stats, node_spectra, object_vocab, NodeSpectra, SpectrumMaker};
@@ -51,6 +49,8 @@ pub struct Setup {
     pub learned: Option<LearnedScore>,
     /// The augmented training episodes of `data.augment` (none without it), read once.
     pub augmented: Vec<Episode>,
+    /// `data.episode_files`: splits of their own, by name.
+    pub episode_files: Vec<EpisodeFile>,
 }
 
 /// `sos.learned_model`, refused when it was fitted on other boxes or tokens than `sos` gives
@@ -132,129 +132,6 @@ fn data_dir(config: &RunConfig) -> Result<Option<&Path>> {
     }
 }
 
-/// The language side of the architecture: MiniLM's folder, tokenizer and configuration
-/// (size `minilm`), or the small trainable encoder's.
-struct Language {
-    pretrained: Option<PathBuf>,
-    tokenizer: InstructionTokenizer,
-    bert: BertConfig,
-}
-
-impl Language {
-    fn open(dir: Option<&Path>, m: &ModelConfig) -> Result<Self> {
-        let pretrained = (m.size == ModelSize::Minilm).then(|| {
-            resolve(
-                dir,
-                m.pretrained.as_deref().unwrap_or(Path::new("minilm-l6")),
-            )
-        });
-        let (tokenizer, bert) = match &pretrained {
-            Some(p) => {
-                let tok = InstructionTokenizer::from_file(&p.join("tokenizer.json"), m.max_words)?;
-                (tok, BertConfig::from_hf_json(&p.join("config.json"))?)
-            }
-            None => {
-                let tok =
-                    InstructionTokenizer::from_file(&resolve(dir, &m.tokenizer), m.max_words)?;
-                let bert = BertConfig::new()
-                    .with_vocab_size(tok.vocab_size())
-                    .with_hidden(m.hidden)
-                    .with_heads(m.heads)
-                    .with_layers(m.lang_layers)
-                    .with_intermediate(4 * m.hidden)
-                    .with_max_position(m.max_words.max(128))
-                    .with_activation(non_default(m.activation))
-                    .with_dropout(m.dropout); // the whole model's dropout, the small encoder's too
-                (tok, bert)
-            }
-        };
-        Ok(Language {
-            pretrained,
-            tokenizer,
-            bert,
-        })
-    }
-}
-
-/// The per-view features (`data.features`) with, for the named kinds, the object-name
-/// embeddings and (with `data.word_match`) the instruction-word embeddings.
-struct Views {
-    source: FeatureSource,
-    names: Option<Arc<NameEmbeddings>>,
-    words: Option<Arc<NameEmbeddings>>,
-}
-
-impl Views {
-    fn open(
-        config: &RunConfig,
-        loaded: &Loaded,
-        (dir, augmented): (Option<&Path>, &[Episode]),
-        language: &Language,
-        phase: &dyn Fn(&str),
-    ) -> Result<Self> {
-        let kind = config.data.features;
-        // `objpos*`: the BBox objects plus every named objpos object in sight (docs/DESIGN.md 3).
-        let annotations = if kind.dense() {
-            phase("placing objpos objects");
-            Arc::new(dense_annotations(&loaded.world, &config.data.objpos))
-        } else {
-            loaded.world.annotations.clone()
-        };
-        let plain = |source| Views {
-            source,
-            names: None,
-            words: None,
-        };
-        match (kind, &config.data.feature_file) {
-            (FeatureKind::File, Some(f)) => Ok(plain(FeatureSource::File(Arc::new(
-                FeatureFile::open(&resolve(dir, f))?,
-            )))),
-            (FeatureKind::File, None) => Err(TrainError::Invalid(
-                "data.features = \"file\" needs data.feature_file".into(),
-            )),
-            (FeatureKind::Objects | FeatureKind::Objpos, _) => {
-                Ok(plain(FeatureSource::Objects(annotations)))
-            }
-            (FeatureKind::ObjectsNamed | FeatureKind::ObjposNamed, _) => {
-                let p = language
-                    .pretrained
-                    .as_ref()
-                    .ok_or_else(|| TrainError::Invalid(NAMED_NEEDS_MINILM.into()))?;
-                phase("embedding object names");
-                let device = config.model.device.device(false);
-                let embedder = TextEmbedder::load(
-                    &language.tokenizer,
-                    &language.bert,
-                    &p.join("model.safetensors"),
-                    &device,
-                )?;
-                let names = Arc::new(embedder.object_names(&loaded.world.annotations)?);
-                let words = if config.data.word_match {
-                    phase("embedding instruction words");
-                    let mut vocab = instruction_vocabulary(loaded, config.data.dataset)?;
-                    vocab.extend(me_env::word_match::vocabulary(
-                        augmented.iter().map(|e| e.instruction.as_str()),
-                    ));
-                    vocab.sort();
-                    vocab.dedup();
-                    Some(Arc::new(embedder.embed(&vocab, str::to_string)?))
-                } else {
-                    None
-                };
-                Ok(Views {
-                    source: FeatureSource::NamedObjects {
-                        annotations,
-                        names: names.clone(),
-                        words: words.clone(),
-                    },
-                    names: Some(names),
-                    words,
-                })
-            }
-        }
-    }
-}
-
 /// The SOS of every viewpoint (statistics from the train scans) and the reference SOS of
 /// every category (Sec. 3.3).
 fn spectra_and_references(
@@ -286,18 +163,6 @@ fn grounds(dataset: Dataset) -> bool {
     matches!(dataset, Dataset::Reverie | Dataset::Soon)
 }
 
-/// The content words of every instruction of every split of `dataset` the source holds, so
-/// that any split a run evaluates finds its words embedded.
-fn instruction_vocabulary(loaded: &Loaded, dataset: Dataset) -> Result<Vec<String>> {
-    let mut episodes = Vec::new();
-    for split in loaded.splits(dataset) {
-        episodes.extend(loaded.episodes(dataset, &split)?);
-    }
-    Ok(me_env::word_match::vocabulary(
-        episodes.iter().map(|e| e.instruction.as_str()),
-    ))
-}
-
 /// A path of the config: relative paths resolve against the data directory when it holds
 /// them, else against the working directory.
 pub fn resolve(data_dir: Option<&Path>, p: &Path) -> PathBuf {
@@ -305,12 +170,6 @@ pub fn resolve(data_dir: Option<&Path>, p: &Path) -> PathBuf {
         Some(d) if p.is_relative() && d.join(p).exists() => d.join(p),
         _ => p.to_path_buf(),
     }
-}
-
-/// GELU is written as `None` in the architecture, as before the option existed, so weights
-/// files of either age compare equal to the config that made them.
-fn non_default(a: Activation) -> Option<Activation> {
-    (a != Activation::default()).then_some(a)
 }
 
 impl Setup {
@@ -322,7 +181,13 @@ impl Setup {
         let loaded = Loaded::open(dir, &config.data.synth, true)?;
         let language = Language::open(dir, &config.model)?;
         let augmented = load_augmented(&loaded, &config.data, dir)?;
-        let views = Views::open(&config, &loaded, (dir, &augmented), &language, phase)?;
+        let episode_files = load_episode_files(&loaded, &config.data, dir)?;
+        let extra: Vec<&str> = augmented
+            .iter()
+            .chain(episode_files.iter().flat_map(|f| &f.episodes))
+            .map(|e| e.instruction.as_str())
+            .collect();
+        let views = Views::open(&config, &loaded, (dir, &extra), &language, phase)?;
         let match_words = views.words.filter(|_| grounds(dataset));
         let m = &config.model;
         if m.tune_language_layers > language.bert.layers {
@@ -365,6 +230,7 @@ impl Setup {
             match_words,
             learned,
             augmented,
+            episode_files,
         })
     }
 
@@ -377,8 +243,12 @@ impl Setup {
         }
     }
 
+    /// A split's episodes: a data set split, or a `data.episode_files` file by its name.
     pub fn episodes(&self, split: &str) -> Result<Vec<Episode>> {
-        Ok(self.loaded.episodes(self.dataset, split)?)
+        match self.episode_files.iter().find(|f| f.name == split) {
+            Some(f) => Ok(f.episodes.clone()),
+            None => Ok(self.loaded.episodes(self.dataset, split)?),
+        }
     }
 
     /// The loop's view of each episode: nodes, tokens, object references.
