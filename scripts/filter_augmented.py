@@ -60,10 +60,18 @@ def main():
             out.append(dict(r, instructions=[best[1]]))
     if missing:
         raise SystemExit(f"{a.scores}: {missing} instructions of {a.augmented} were not evaluated")
+    ids = {f"{r['path_id']}_{j}" for r in records for j in range(len(r["instructions"]))}
+    stray = [i for i in scores if i not in ids]
+    if stray:
+        raise SystemExit(f"{a.scores}: {len(stray)} episodes (e.g. {stray[0]}) are not instructions of {a.augmented}")
     tmp = a.out + ".tmp"
-    with opener(a.out)(tmp, "wt") as f:
-        json.dump(out, f)
-    os.replace(tmp, a.out)
+    try:
+        with opener(a.out)(tmp, "wt") as f:
+            json.dump(out, f)
+        os.replace(tmp, a.out)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
     print(json.dumps({"paths": len(records), "kept": len(out), "min_ndtw": a.min_ndtw}))
     print(f"kept {len(out)} of {len(records)} paths ({100 * len(out) / max(len(records), 1):.1f}%) -> {a.out}")
 

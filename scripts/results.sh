@@ -227,6 +227,35 @@ for th in none 0.2; do
         --split val_seen,val_unseen --exploit spectral --explore-gate 0.1 \
         --stop-threshold "$th" --out "$OUT/gate/r2r_match_envdrop_bt.$th"
 done
+# Following the speaker (docs/RESULTS.md "Following the speaker"): the published agent on the
+# speaker's instructions for val_seen's paths (needs the speaker, which is not committed: train
+# it with configs/r2r_speaker.toml), on human ones shuffled between paths, and on the speaker's 3
+# instructions for each of 10,000 new paths (checkpoints/speaker_r2r/aug_k3.json.gz), which the
+# follower's filter turns into checkpoints/speaker_r2r/followed.json.gz.
+F="$OUT/follow"
+mkdir -p "$F"
+P=checkpoints/published/r2r_match_envdrop_long2
+FOLLOW=(--config "$P/run-config.toml" --data-dir "$DATA" --checkpoint "$P/agent.safetensors"
+    --exploit spectral --explore-gate 0.1 --stop-threshold 0.2)
+python3 scripts/diagnose/shuffle_instructions.py "$DATA/r2r/R2R_val_seen.json" "$F/shuffled_val_seen.json" 0
+FILES="$F/shuffled_val_seen.json"
+SPK=checkpoints/speaker_r2r/speaker.safetensors
+if [ -f "$SPK" ]; then
+    "$BIN" speaker write --config configs/r2r_speaker.toml --data-dir "$DATA" --speaker "$SPK" \
+        --split val_seen --temperature 0 --out "$F/spk_greedy_val_seen.json"
+    for t in 0.3 0.5 0.8; do
+        "$BIN" speaker write --config configs/r2r_speaker.toml --data-dir "$DATA" --speaker "$SPK" \
+            --split val_seen --per-path 3 --temperature "$t" --out "$F/spk_t${t/./}_val_seen.json"
+        FILES="$FILES,$F/spk_t${t/./}_val_seen.json"
+    done
+    FILES="$FILES,$F/spk_greedy_val_seen.json"
+else
+    echo "skipped the speaker's val_seen instructions: no $SPK (configs/r2r_speaker.toml trains it)"
+fi
+"$BIN" eval "${FOLLOW[@]}" --split val_seen --episodes "$FILES" --out "$F/val_seen"
+"$BIN" eval "${FOLLOW[@]}" --episodes checkpoints/speaker_r2r/aug_k3.json.gz --out "$F/aug_k3"
+python3 scripts/filter_augmented.py checkpoints/speaker_r2r/aug_k3.json.gz \
+    "$F/aug_k3/aug_k3.spectral.scores.jsonl" "$F/followed.json.gz" --min-ndtw 0.5
 
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").

@@ -223,3 +223,64 @@ fn shuffled_instructions_leave_their_paths_and_the_filter_keeps_what_was_followe
     assert!(stderr(&o).contains("were not evaluated"), "{}", stderr(&o));
     assert!(!refused.exists());
 }
+
+#[test]
+fn the_filter_keeps_the_most_faithful_followed_instruction_per_path() {
+    if !python_has("json, gzip") {
+        eprintln!("skipped: python3 is not available");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let rec = |id: &str| {
+        serde_json::json!({"scan": "s", "path_id": id, "path": ["a", "b"], "heading": 0.0,
+                           "distance": 1.0, "instructions": [format!("{id} zero"), format!("{id} one")]})
+    };
+    let aug = dir.path().join("aug.json");
+    let all = serde_json::json!([rec("A"), rec("B"), rec("C")]);
+    std::fs::write(&aug, all.to_string()).unwrap();
+    // A: both followed, the second more faithfully; B: the faithful walk failed, a poor one
+    // succeeded; C: neither succeeded.
+    let rows = [
+        ("A_0", true, 0.6),
+        ("A_1", true, 0.8),
+        ("B_0", false, 0.9),
+        ("B_1", true, 0.3),
+        ("C_0", false, 0.7),
+        ("C_1", false, 0.2),
+    ];
+    let scores = dir.path().join("scores.jsonl");
+    let lines: String = rows
+        .iter()
+        .map(|(id, ok, n)| {
+            serde_json::json!({"instr_id": id, "success": ok, "ndtw": n}).to_string() + "\n"
+        })
+        .collect();
+    std::fs::write(&scores, &lines).unwrap();
+    let kept = |min: &str| {
+        let out = dir.path().join(format!("kept{min}.json"));
+        let o = python(&[
+            "scripts/filter_augmented.py",
+            s(&aug),
+            s(&scores),
+            s(&out),
+            "--min-ndtw",
+            min,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        records(&out)
+            .iter()
+            .map(|r| r["instructions"][0].as_str().unwrap().to_string())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(kept("0"), ["A one", "B one"]);
+    assert_eq!(kept("0.5"), ["A one"]);
+    // Scores of another file are refused, and nothing is written.
+    let stray = dir.path().join("stray.jsonl");
+    let extra = serde_json::json!({"instr_id": "Z_0", "success": true, "ndtw": 1.0});
+    std::fs::write(&stray, format!("{lines}{extra}\n")).unwrap();
+    let out = dir.path().join("refused.json");
+    let o = python(&["scripts/filter_augmented.py", s(&aug), s(&stray), s(&out)]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("Z_0"), "{}", stderr(&o));
+    assert!(!out.exists());
+}

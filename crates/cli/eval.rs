@@ -152,11 +152,17 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
         .episodes
         .iter()
         .flat_map(|l| l.split(','))
-        .map(|f| PathBuf::from(f.trim()))
+        .map(str::trim)
+        .filter(|f| !f.is_empty())
+        .map(PathBuf::from)
         .collect();
     let splits = eval_splits(a.split.as_deref(), &files)?;
     let splits: Vec<&str> = splits.iter().map(String::as_str).collect();
-    c.data.episode_files.extend(files);
+    for f in files {
+        if !c.data.episode_files.contains(&f) {
+            c.data.episode_files.push(f);
+        }
+    }
     let mut setup = open_setup(c)?;
     let device = setup.config.model.device.device(false);
     let agent = load_agent(&setup, &device, &a.checkpoint)
@@ -250,8 +256,8 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The splits to evaluate: `--split` (default val_seen and val_unseen, or none when there are
-/// episode files), then each episode file by its split name.
+/// The splits to evaluate, each once: `--split` (default val_seen and val_unseen, or none
+/// when there are episode files), then each episode file by its split name.
 fn eval_splits(split: Option<&str>, files: &[PathBuf]) -> Result<Vec<String>> {
     let default = if files.is_empty() {
         "val_seen,val_unseen"
@@ -265,7 +271,12 @@ fn eval_splits(split: Option<&str>, files: &[PathBuf]) -> Result<Vec<String>> {
         .filter(|s| !s.is_empty())
         .map(String::from)
         .chain(files.iter().map(|f| split_name(f)))
-        .collect();
+        .fold(Vec::new(), |mut v, s| {
+            if !v.contains(&s) {
+                v.push(s);
+            }
+            v
+        });
     if splits.is_empty() {
         return Err(anyhow!(
             "nothing to evaluate: name splits (--split) or episode files (--episodes)"

@@ -26,9 +26,13 @@ def read(path):
 def write(path, records):
     tmp = path + ".tmp"
     opener = gzip.open if path.endswith(".gz") else open
-    with opener(tmp, "wt") as f:
-        json.dump(records, f)
-    os.replace(tmp, path)
+    try:
+        with opener(tmp, "wt") as f:
+            json.dump(records, f)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
 
 
 def shuffled(records, seed):

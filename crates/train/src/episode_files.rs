@@ -30,7 +30,8 @@ pub fn split_name(path: &Path) -> String {
 
 /// The episodes of every `data.episode_files` file, checked against the world (scans and
 /// viewpoints, by file, record and field). A name that is already a split of the data set,
-/// or another file's, is refused: the split would be ambiguous.
+/// or another file's, is refused: the split would be ambiguous; so is `data.train_split`'s,
+/// since a file may hold any house and training data must keep to the training houses.
 pub fn load_episode_files(
     loaded: &Loaded,
     data: &DataConfig,
@@ -41,7 +42,9 @@ pub fn load_episode_files(
     for f in &data.episode_files {
         let path = resolve(dir, f);
         let name = split_name(&path);
-        let clash = if splits.contains(&name) {
+        let clash = if name == data.train_split {
+            Some("data.train_split's (episode files are evaluated; training data goes in data.augment)".to_string())
+        } else if splits.contains(&name) {
             Some(format!("a {} split", data.dataset.name()))
         } else if out.iter().any(|e| e.name == name) {
             Some("another episode file's".to_string())

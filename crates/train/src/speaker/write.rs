@@ -162,6 +162,12 @@ pub fn write_for_split(
 ) -> Result<WriteReport> {
     check_features(setup, speaker)?;
     check_per_path(cfg, per_path)?;
+    if setup.dataset != me_env::Dataset::R2r {
+        return Err(TrainError::Invalid(format!(
+            "speaker write --split writes R2R records; it needs data.dataset = \"r2r\", not \"{}\"",
+            setup.dataset.name()
+        )));
+    }
     let world = &setup.loaded.world;
     let mut seen = HashSet::new();
     let mut paths = Vec::new();
