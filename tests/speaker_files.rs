@@ -53,6 +53,16 @@ fn bad_augmented_data_is_refused_by_name() {
         ],
         &["speaker.hidden"],
     );
+    std::fs::write(dir.path().join("h.toml"), "[speaker]\nheadings = 5\n").unwrap();
+    fails(
+        &[
+            "speaker",
+            "train",
+            "--config",
+            s(&dir.path().join("h.toml")),
+        ],
+        &["speaker.headings = 5", "[4, 12]"],
+    );
     std::fs::write(dir.path().join("y.toml"), "[speaker]\nhiden = 10\n").unwrap();
     fails(
         &[

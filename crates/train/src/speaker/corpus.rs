@@ -32,13 +32,18 @@ pub fn features_name(setup: &Setup) -> String {
     format!("{}/{}", kind.as_str().unwrap_or("?"), setup.features.dim())
 }
 
-/// `[T, F]` speaker rows of a path given by viewpoint ids.
-pub fn rows(setup: &Setup, scan: &str, nodes: &[usize], heading: f64) -> Result<Vec<f32>> {
+/// `[T, F]` speaker rows of a path given by its nodes, reading `headings` directions.
+pub fn rows(
+    setup: &Setup,
+    scan: &str,
+    nodes: &[usize],
+    (heading, headings): (f64, usize),
+) -> Result<Vec<f32>> {
     let g = setup.loaded.world.graph(scan)?;
     let dim = setup.features.dim();
     // No instruction: the word-match channels, if any, read as no match.
     let mut views = |n: usize| setup.features.view_features(scan, g.id(n), "");
-    Ok(path_steps(g, nodes, heading, dim, &mut views)?)
+    Ok(path_steps(g, nodes, (heading, headings), dim, &mut views)?)
 }
 
 impl Corpus {
@@ -46,14 +51,14 @@ impl Corpus {
         setup: &Setup,
         episodes: &[Episode],
         vocab: &Vocab,
-        max_words: usize,
+        (max_words, headings): (usize, usize),
     ) -> Result<Self> {
         let mut by_path: BTreeMap<(String, String), usize> = BTreeMap::new();
         let mut out = Corpus {
             paths: Vec::new(),
             instructions: Vec::new(),
             references: Vec::new(),
-            step_dim: step_dim(setup.features.dim()),
+            step_dim: step_dim(setup.features.dim(), headings),
         };
         for e in episodes {
             if e.path.len() > MAX_NODES {
@@ -73,7 +78,8 @@ impl Corpus {
                         .iter()
                         .map(|v| g.require(v))
                         .collect::<me_env::Result<_>>()?;
-                    out.paths.push(rows(setup, &e.scan, &nodes, e.heading)?);
+                    out.paths
+                        .push(rows(setup, &e.scan, &nodes, (e.heading, headings))?);
                     out.references.push(Vec::new());
                     by_path.insert(key, out.paths.len() - 1);
                     out.paths.len() - 1

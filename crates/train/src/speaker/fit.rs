@@ -149,8 +149,8 @@ pub fn fit(setup: &Setup, cfg: &SpeakerConfig, hooks: &dyn FitHooks) -> Result<V
         train_eps.iter().map(|e| e.instruction.as_str()),
         cfg.min_count,
     );
-    let train = Corpus::new(setup, &train_eps, &vocab, cfg.max_words)?;
-    let val = Corpus::new(setup, &val_eps, &vocab, cfg.max_words)?;
+    let train = Corpus::new(setup, &train_eps, &vocab, (cfg.max_words, cfg.headings))?;
+    let val = Corpus::new(setup, &val_eps, &vocab, (cfg.max_words, cfg.headings))?;
     if train.instructions.is_empty() || val.instructions.is_empty() {
         return Err(TrainError::Invalid(
             "the speaker needs instructions in both the training and the validation split".into(),

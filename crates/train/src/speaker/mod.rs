@@ -58,6 +58,9 @@ pub struct SpeakerConfig {
     pub min_distance: f64,
     /// 0 writes the likeliest word; above 0 samples from the softened distribution.
     pub temperature: f64,
+    /// Directions read at each node (docs/DESIGN.md 5): 4 (ahead, left, right, behind) or 12
+    /// (the whole panorama, every 30 degrees). `speaker write` reads it from the speaker file.
+    pub headings: usize,
 }
 
 impl Default for SpeakerConfig {
@@ -86,6 +89,7 @@ impl Default for SpeakerConfig {
             max_nodes: 7,
             min_distance: 5.0,
             temperature: 0.0,
+            headings: 4,
         }
     }
 }
@@ -114,6 +118,13 @@ impl SpeakerConfig {
         }
         if self.epochs == 0 {
             return Err("speaker.epochs must be at least 1".into());
+        }
+        if !steps::HEADING_CHOICES.contains(&self.headings) {
+            return Err(format!(
+                "speaker.headings = {} must be one of {:?}",
+                self.headings,
+                steps::HEADING_CHOICES
+            ));
         }
         if !(self.dropout.is_finite() && (0.0..1.0).contains(&self.dropout)) {
             return Err(format!(

@@ -5,6 +5,7 @@
 
 use super::corpus::{features_name, path_batch, rows};
 use super::file::SpeakerFile;
+use super::steps::headings_of;
 use super::vocab::{BOS, EOS};
 use super::SpeakerConfig;
 use crate::error::{Result, TrainError};
@@ -234,6 +235,12 @@ fn write_paths(
     let world = &setup.loaded.world;
     let device = setup.config.model.device.device(false);
     let f = speaker.config.step_dim;
+    let headings = headings_of(f, setup.features.dim()).ok_or_else(|| {
+        TrainError::Invalid(format!(
+            "the speaker reads rows {f} wide, which no heading count gives over this config's {}-wide features",
+            setup.features.dim()
+        ))
+    })?;
     let mut records = Vec::with_capacity(paths.len());
     let (mut empty, mut words, mut written_total) = (0, 0usize, 0usize);
     let seed = setup.config.seed;
@@ -244,7 +251,7 @@ fn write_paths(
     for chunk in paths.chunks(chunk_paths) {
         let mut path_rows = Vec::with_capacity(chunk.len() * per_path);
         for (_, p) in chunk {
-            let r = rows(setup, &p.scan, &p.nodes, p.heading)?;
+            let r = rows(setup, &p.scan, &p.nodes, (p.heading, headings))?;
             path_rows.extend(std::iter::repeat_n(r, per_path));
         }
         let refs: Vec<&[f32]> = path_rows.iter().map(Vec::as_slice).collect();
