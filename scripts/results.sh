@@ -218,6 +218,21 @@ done
     --checkpoint checkpoints/published/r2r_match_envdrop_long2/agent.safetensors \
     --split val_unseen --exploit spectral --explore-gate 0.1 --stop-threshold 0.2 \
     --travel-cost 0.1 --out "$OUT/travel/r2r_match_envdrop_long2.val_unseen.0.2.0.1"
+# Averaging long2's fine-tunes (docs/RESULTS.md "Averaging the fine-tunes").
+L2=checkpoints/published/r2r_match_envdrop_long2/agent.safetensors
+L3=checkpoints/experiments/r2r_match_envdrop_long3/ema.safetensors
+A2C=checkpoints/experiments/r2r_match_envdrop2_a2c/agent.safetensors
+BT=checkpoints/experiments/r2r_match_envdrop_bt/best.safetensors
+mkdir -p "$OUT/soup"
+python3 scripts/diagnose/average_weights.py "$OUT/soup/l2_l3.safetensors" "$L2" "$L3"
+python3 scripts/diagnose/average_weights.py "$OUT/soup/l2_a2c.safetensors" "$L2" "$A2C"
+python3 scripts/diagnose/average_weights.py "$OUT/soup/l2_l3_a2c.safetensors" "$L2" "$L3" "$A2C"
+python3 scripts/diagnose/average_weights.py "$OUT/soup/l2_l3_a2c_bt.safetensors" "$L2" "$L3" "$A2C" "$BT"
+for soup in l2_l3 l2_a2c l2_l3_a2c l2_l3_a2c_bt; do
+    "$BIN" eval --config checkpoints/published/r2r_match_envdrop_long2/run-config.toml --data-dir "$DATA" \
+        --checkpoint "$OUT/soup/$soup.safetensors" --split val_seen,val_unseen --exploit spectral \
+        --explore-gate 0.1 --stop-threshold 0.2 --out "$OUT/soup/$soup"
+done
 # Back-translation (docs/RESULTS.md "Back-translation"): the agent trained on the speaker's
 # paths (the run's final export; its best by val_seen is best.safetensors), at gate 0.1 with
 # and without the threshold. The speaker and its file: configs/r2r_speaker.toml.
@@ -256,6 +271,25 @@ fi
 "$BIN" eval "${FOLLOW[@]}" --episodes checkpoints/speaker_r2r/aug_k3.json.gz --out "$F/aug_k3"
 python3 scripts/filter_augmented.py checkpoints/speaker_r2r/aug_k3.json.gz \
     "$F/aug_k3/aug_k3.spectral.scores.jsonl" "$F/followed.json.gz" --min-ndtw 0.5
+# The speaker's mask (docs/RESULTS.md "The speaker's mask"): the speaker retrained after the fix,
+# every epoch kept (configs/r2r_speaker2.toml; not committed, 23 MB each: the config retrains
+# them), followed by the published agent on val_seen's paths, greedy and sampled at 0.8.
+S2=checkpoints/speaker_r2r2
+if [ -f "$S2/epoch-6.safetensors" ]; then
+    FILES2=""
+    for e in 1 2 3 4 5 6; do
+        "$BIN" speaker write --config configs/r2r_speaker2.toml --data-dir "$DATA" \
+            --speaker "$S2/epoch-$e.safetensors" --split val_seen --temperature 0 \
+            --out "$F/spk2_e${e}_greedy.json"
+        "$BIN" speaker write --config configs/r2r_speaker2.toml --data-dir "$DATA" \
+            --speaker "$S2/epoch-$e.safetensors" --split val_seen --per-path 3 \
+            --out "$F/spk2_e${e}_t08.json"
+        FILES2="$FILES2${FILES2:+,}$F/spk2_e${e}_greedy.json,$F/spk2_e${e}_t08.json"
+    done
+    "$BIN" eval "${FOLLOW[@]}" --episodes "$FILES2" --out "$F/speaker2"
+else
+    echo "skipped the fixed speaker's epochs: no $S2/epoch-6.safetensors (configs/r2r_speaker2.toml trains them)"
+fi
 
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").

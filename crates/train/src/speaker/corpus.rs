@@ -109,16 +109,14 @@ pub fn path_batch(paths: &[&[f32]], f: usize, device: &Device) -> (Tensor<3>, Te
     let b = paths.len();
     let t = paths.iter().map(|p| p.len() / f).max().unwrap_or(1).max(1);
     let mut x = vec![0f32; b * t * f];
-    let mut pad = vec![true; b * t];
+    let mut real = vec![false; b * t];
     for (i, p) in paths.iter().enumerate() {
         x[i * t * f..i * t * f + p.len()].copy_from_slice(p);
-        pad[i * t..i * t + p.len() / f]
-            .iter_mut()
-            .for_each(|m| *m = false);
+        real[i * t..i * t + p.len() / f].fill(true);
     }
     (
         Tensor::from_data(TensorData::new(x, [b, t, f]), device),
-        Tensor::from_data(TensorData::new(pad, [b, t]), device),
+        Tensor::from_data(TensorData::new(real, [b, t]), device),
     )
 }
 
@@ -174,5 +172,60 @@ impl Corpus {
         }
         batches.shuffle(rng);
         batches
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use me_model::speaker::SpeakerNetConfig;
+
+    /// A short path reads the same alone as padded next to a longer one: the mask must hide
+    /// the padding, not the steps (it hid the steps until this test: every path shorter
+    /// than its batch's longest was read as padding only).
+    #[test]
+    fn padding_is_masked_and_changes_nothing() {
+        let device = Device::default();
+        device.seed(3);
+        let f = 3;
+        let short: Vec<f32> = (0..2 * f).map(|i| (i as f32 * 0.7).sin()).collect();
+        let long: Vec<f32> = (0..4 * f).map(|i| (i as f32 * 1.3).cos()).collect();
+        let (_, mask) = path_batch(&[&short, &long], f, &device);
+        let mask: Vec<bool> = mask.into_data().try_to_vec::<bool>().unwrap();
+        assert_eq!(mask, [true, true, false, false, true, true, true, true]);
+
+        let net = SpeakerNetConfig::new(f, 12)
+            .with_hidden(16)
+            .with_heads(2)
+            .with_encoder_layers(1)
+            .with_decoder_layers(1)
+            .with_dropout(0.0)
+            .init(&device);
+        let words = |b: usize| {
+            let ids: Vec<i64> = (0..b).flat_map(|_| [1, 5, 7]).collect();
+            (
+                Tensor::<2, Int>::from_data(TensorData::new(ids, [b, 3]), &device),
+                Tensor::<2, Bool>::from_data(TensorData::new(vec![true; 3 * b], [b, 3]), &device),
+            )
+        };
+        let logits = |paths: &[&[f32]]| -> Vec<f32> {
+            let (steps, mask) = path_batch(paths, f, &device);
+            let (w, wm) = words(paths.len());
+            let memory = net.encode(steps, mask);
+            let out = net.decode(w, wm, &memory);
+            out.slice([0..1, 0..3, 0..12])
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap()
+        };
+        let alone = logits(&[&short]);
+        let padded = logits(&[&short, &long]);
+        for (a, p) in alone.iter().zip(&padded) {
+            assert!((a - p).abs() < 1e-4, "alone {alone:?}\npadded {padded:?}");
+        }
+        // And the path is read at all: another short path gives other logits.
+        let other: Vec<f32> = short.iter().map(|x| -x).collect();
+        let moved = logits(&[&other, &long]);
+        assert!(moved.iter().zip(&padded).any(|(a, b)| (a - b).abs() > 1e-3));
     }
 }

@@ -220,16 +220,15 @@ pub fn fit(setup: &Setup, cfg: &SpeakerConfig, hooks: &dyn FitHooks) -> Result<V
             &device,
         );
         let improved = bleu > best;
+        let name = features_name(setup);
         if improved {
             best = bleu;
-            let name = features_name(setup);
-            file::save(
-                &valid,
-                &net_cfg,
-                &vocab,
-                &name,
-                &cfg.out.join("speaker.safetensors"),
-            )?;
+            let path = cfg.out.join("speaker.safetensors");
+            file::save(&valid, &net_cfg, &vocab, &name, &path)?;
+        }
+        if cfg.keep_epochs {
+            let path = cfg.out.join(format!("epoch-{}.safetensors", epoch + 1));
+            file::save(&valid, &net_cfg, &vocab, &name, &path)?;
         }
         let log = EpochLog {
             epoch: epoch + 1,

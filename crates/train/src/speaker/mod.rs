@@ -61,6 +61,10 @@ pub struct SpeakerConfig {
     /// Directions read at each node (docs/DESIGN.md 5): 4 (ahead, left, right, behind) or 12
     /// (the whole panorama, every 30 degrees). `speaker write` reads it from the speaker file.
     pub headings: usize,
+    /// Also write every epoch's weights as `epoch-N.safetensors` in `out`, to choose a speaker
+    /// by how well the agent follows its instructions (`speaker write --split`, `eval
+    /// --episodes`) rather than by BLEU.
+    pub keep_epochs: bool,
 }
 
 impl Default for SpeakerConfig {
@@ -90,6 +94,7 @@ impl Default for SpeakerConfig {
             min_distance: 5.0,
             temperature: 0.0,
             headings: 4,
+            keep_epochs: false,
         }
     }
 }
