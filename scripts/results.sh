@@ -290,6 +290,11 @@ if [ -f "$S2/epoch-6.safetensors" ]; then
 else
     echo "skipped the fixed speaker's epochs: no $S2/epoch-6.safetensors (configs/r2r_speaker2.toml trains them)"
 fi
+# The fixed speaker's 3 instructions for each of 10,000 new paths, followed and filtered
+# (checkpoints/speaker_r2r2/followed.json.gz; configs/r2r_match_envdrop_btf2.toml).
+"$BIN" eval "${FOLLOW[@]}" --episodes checkpoints/speaker_r2r2/aug_k3.json.gz --out "$F/aug_k3_2"
+python3 scripts/filter_augmented.py checkpoints/speaker_r2r2/aug_k3.json.gz \
+    "$F/aug_k3_2/aug_k3.spectral.scores.jsonl" "$F/followed2.json.gz" --min-ndtw 0.5
 
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").
