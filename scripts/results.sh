@@ -3,7 +3,7 @@
 #   scripts/results.sh DATA_DIR [OUT_DIR]
 # DATA_DIR holds connectivity/, r2r/, reverie/, minilm-l6/ (scripts/fetch_data.sh DATA_DIR).
 # Each `eval` writes OUT_DIR/<task>/eval.md (the tables) and per-policy metrics, predictions
-# and episodes. About an hour on 2 cores.
+# and episodes. About 70 minutes on 2 cores.
 set -euo pipefail
 DATA=${1:?usage: scripts/results.sh DATA_DIR [OUT_DIR]}
 OUT=${2:-results}
@@ -277,12 +277,12 @@ python3 scripts/filter_augmented.py checkpoints/speaker_r2r/aug_k3.json.gz \
 S2=checkpoints/speaker_r2r2
 if [ -f "$S2/epoch-6.safetensors" ]; then
     FILES2=""
-    for e in 1 2 3 4 5 6; do
+    for e in 3 5 6; do
         "$BIN" speaker write --config configs/r2r_speaker2.toml --data-dir "$DATA" \
             --speaker "$S2/epoch-$e.safetensors" --split val_seen --temperature 0 \
             --out "$F/spk2_e${e}_greedy.json"
         "$BIN" speaker write --config configs/r2r_speaker2.toml --data-dir "$DATA" \
-            --speaker "$S2/epoch-$e.safetensors" --split val_seen --per-path 3 \
+            --speaker "$S2/epoch-$e.safetensors" --split val_seen --per-path 3 --temperature 0.8 \
             --out "$F/spk2_e${e}_t08.json"
         FILES2="$FILES2${FILES2:+,}$F/spk2_e${e}_greedy.json,$F/spk2_e${e}_t08.json"
     done

@@ -38,6 +38,13 @@ fn a_speaker_learns_writes_new_training_paths_and_a_run_trains_on_them() {
     );
     assert!(best > 30.0, "val BLEU-4 {best}");
     let speaker = dir.path().join("speaker/speaker.safetensors");
+    // speaker.keep_epochs: every epoch's weights, the kept one byte for byte the best epoch's.
+    let best_epoch = log.iter().rposition(|l| l["best"] == true).unwrap() + 1;
+    for e in 1..=8 {
+        let file = dir.path().join(format!("speaker/epoch-{e}.safetensors"));
+        let same = std::fs::read(&file).unwrap() == std::fs::read(&speaker).unwrap();
+        assert_eq!(same, e == best_epoch, "epoch {e}, best {best_epoch}");
+    }
 
     let aug = dir.path().join("aug.json");
     let write = |to: &Path| {

@@ -223,6 +223,53 @@ fn run_ok(args: &[&str]) -> std::process::Output {
     o
 }
 
+/// `--resume` keeps the language layers that learn as the run started: another
+/// `model.tune_language_layers` (or `freeze_language`) is refused by key, and the run is left
+/// as it was.
+#[test]
+fn resume_refuses_other_language_layers_learning() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tiny_config(dir.path(), "");
+    let run_dir = dir.path().join("r");
+    run_ok(&[
+        "train",
+        "--config",
+        &cfg,
+        "--out",
+        s(&run_dir),
+        "--stop-after",
+        "2",
+    ]);
+    let tuned = std::fs::read_to_string(&cfg).unwrap().replace(
+        "cross_layers = 1\n",
+        "cross_layers = 1\nfreeze_language = true\ntune_language_layers = 1\n",
+    );
+    let other = dir.path().join("tuned.toml");
+    std::fs::write(&other, tuned).unwrap();
+    let before = std::fs::read(run_dir.join("metrics.jsonl")).unwrap();
+    fails(
+        &[
+            "train",
+            "--config",
+            s(&other),
+            "--out",
+            s(&run_dir),
+            "--resume",
+        ],
+        &[
+            "config.toml",
+            "model.tune_language_layers = 0",
+            "this config has true and 1",
+        ],
+    );
+    assert_eq!(
+        before,
+        std::fs::read(run_dir.join("metrics.jsonl")).unwrap()
+    );
+    // The run's own config still resumes.
+    run_ok(&["train", "--config", &cfg, "--out", s(&run_dir), "--resume"]);
+}
+
 /// Trains `cfg` into `a` in one go and into `b` stopped after 3 iterations and resumed; the
 /// two logs must agree.
 fn assert_resume_equals_uninterrupted(cfg: &str, a: &Path, b: &Path) {

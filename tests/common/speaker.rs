@@ -44,6 +44,7 @@ paths = 40
 min_nodes = 3
 max_nodes = 6
 min_distance = 2.0
+keep_epochs = true
 "#,
         data.display(),
         tok.display(),

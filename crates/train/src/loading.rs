@@ -44,6 +44,47 @@ pub fn keeps_trained_language(path: &Path, m: &crate::config::ModelConfig) -> Re
     Ok(())
 }
 
+/// Refuses to resume a run (`--resume`) whose first config, `saved` (the run folder's
+/// `config.toml`), let other language layers learn (`model.freeze_language`,
+/// `model.tune_language_layers`) than `m`: the optimiser state and the layers the run's
+/// exports keep follow the first config, so the resumed run would silently train or drop
+/// layers. A run folder without a saved config is not checked; the two keys are read alone
+/// (with their defaults), so a config saved by another version still resumes.
+pub fn resumes_same_language(saved: &Path, m: &crate::config::ModelConfig) -> Result<()> {
+    let Ok(text) = std::fs::read_to_string(saved) else {
+        return Ok(());
+    };
+    let value: toml::Value = toml::from_str(&text).map_err(|e| crate::config::ConfigError {
+        file: saved.display().to_string(),
+        msg: e.to_string(),
+    })?;
+    let model = value.get("model");
+    let key = |k: &str| model.and_then(|m| m.get(k));
+    let was = crate::config::ModelConfig {
+        freeze_language: key("freeze_language")
+            .and_then(toml::Value::as_bool)
+            .unwrap_or(false),
+        tune_language_layers: key("tune_language_layers")
+            .and_then(toml::Value::as_integer)
+            .map_or(0, |n| n as usize),
+        ..Default::default()
+    };
+    let learning = |m: &crate::config::ModelConfig| (m.freeze_language, m.tune_language_layers);
+    if learning(&was) != learning(m) {
+        return Err(TrainError::Invalid(format!(
+            "{}: the run started with model.freeze_language = {} and model.tune_language_layers = {}, \
+             this config has {} and {}; resume with the run's values, or start a new run from its \
+             export (train.init or --resume-from)",
+            saved.display(),
+            was.freeze_language,
+            was.tune_language_layers,
+            m.freeze_language,
+            m.tune_language_layers
+        )));
+    }
+    Ok(())
+}
+
 /// Fixes the language encoder's weights when the config says so (`model.freeze_language`),
 /// all but its top `model.tune_language_layers` layers. Runs after every load of a training
 /// agent, so that what is frozen follows the config whatever the file held.

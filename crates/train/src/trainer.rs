@@ -174,6 +174,7 @@ fn open_run(
                 None,
             )));
         }
+        crate::loading::resumes_same_language(&run.path("config.toml"), &c.model)?;
         let (state, optim) = run.resume(agent, optim)?;
         crate::loading::freeze_language(agent, &c.model);
         truncate_log(&log_path, state.iter)?;

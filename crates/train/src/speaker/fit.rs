@@ -138,8 +138,14 @@ pub fn corpus_paths_bleu(
     100.0 * corpus_bleu(&candidates, &corpus.references[..n])
 }
 
+/// `epoch-N.safetensors` in a speaker's run folder (`speaker.keep_epochs`).
+pub fn epoch_file(out: &std::path::Path, epoch: usize) -> std::path::PathBuf {
+    out.join(format!("epoch-{epoch}.safetensors"))
+}
+
 /// Trains a speaker on the run's training split and writes `speaker.safetensors` (the best
-/// epoch by validation BLEU) and `metrics.jsonl` to `cfg.out`.
+/// epoch by validation BLEU), `metrics.jsonl` and, with `cfg.keep_epochs`, every epoch's
+/// `epoch-N.safetensors` to `cfg.out`.
 pub fn fit(setup: &Setup, cfg: &SpeakerConfig, hooks: &dyn FitHooks) -> Result<Vec<EpochLog>> {
     let seed = setup.config.seed;
     let device = setup.config.model.device.device(true);
@@ -172,6 +178,12 @@ pub fn fit(setup: &Setup, cfg: &SpeakerConfig, hooks: &dyn FitHooks) -> Result<V
     std::fs::create_dir_all(&cfg.out).map_err(|e| me_env::EnvError::io(&cfg.out, e))?;
     let log_path = cfg.out.join("metrics.jsonl");
     let _ = std::fs::remove_file(&log_path);
+    // Epoch files of an earlier, longer run in the same folder would pass for this run's.
+    for n in cfg.epochs + 1.. {
+        if std::fs::remove_file(epoch_file(&cfg.out, n)).is_err() {
+            break;
+        }
+    }
     let per_epoch = train.instructions.len().div_ceil(cfg.batch_size);
     let workers = cfg.workers;
     let total = per_epoch * cfg.epochs;
@@ -221,14 +233,20 @@ pub fn fit(setup: &Setup, cfg: &SpeakerConfig, hooks: &dyn FitHooks) -> Result<V
         );
         let improved = bleu > best;
         let name = features_name(setup);
+        let kept = cfg.out.join("speaker.safetensors");
+        if cfg.keep_epochs {
+            let path = epoch_file(&cfg.out, epoch + 1);
+            file::save(&valid, &net_cfg, &vocab, &name, &path)?;
+            if improved {
+                // The same bytes as the epoch's file, not a second serialisation.
+                let bytes = std::fs::read(&path).map_err(|e| me_env::EnvError::io(&path, e))?;
+                me_env::io::write_atomic(&kept, &bytes)?;
+            }
+        } else if improved {
+            file::save(&valid, &net_cfg, &vocab, &name, &kept)?;
+        }
         if improved {
             best = bleu;
-            let path = cfg.out.join("speaker.safetensors");
-            file::save(&valid, &net_cfg, &vocab, &name, &path)?;
-        }
-        if cfg.keep_epochs {
-            let path = cfg.out.join(format!("epoch-{}.safetensors", epoch + 1));
-            file::save(&valid, &net_cfg, &vocab, &name, &path)?;
         }
         let log = EpochLog {
             epoch: epoch + 1,

@@ -47,7 +47,8 @@ pub struct SpeakerConfig {
     pub val_split: String,
     /// Instructions of the validation split written for BLEU (0: all).
     pub bleu_episodes: usize,
-    /// Run folder: `speaker.safetensors` (the best by validation BLEU), `metrics.jsonl`.
+    /// Run folder: `speaker.safetensors` (the best by validation BLEU), `metrics.jsonl`, and
+    /// with `keep_epochs` every epoch's `epoch-N.safetensors`.
     pub out: PathBuf,
     /// New paths to write instructions for.
     pub paths: usize,
