@@ -161,6 +161,11 @@ impl NavGraph {
         })
     }
 
+    /// Node indices of a path of viewpoint ids, or an error naming the first unknown one.
+    pub fn require_path(&self, ids: &[String]) -> Result<Vec<usize>> {
+        ids.iter().map(|v| self.require(v)).collect()
+    }
+
     pub fn id(&self, node: usize) -> &str {
         &self.viewpoints[node].id
     }

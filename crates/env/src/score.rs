@@ -144,16 +144,8 @@ pub fn score_episode(world: &World, ep: &Episode, pred: &Prediction) -> Result<E
         }
         path.push(node);
     }
-    let goals: Vec<usize> = ep
-        .goals
-        .iter()
-        .map(|v| g.require(v))
-        .collect::<Result<_>>()?;
-    let reference: Vec<usize> = ep
-        .path
-        .iter()
-        .map(|v| g.require(v))
-        .collect::<Result<_>>()?;
+    let goals = g.require_path(&ep.goals)?;
+    let reference = g.require_path(&ep.path)?;
     let last = *path.last().unwrap();
     let end = *reference.last().unwrap();
     let (ne, oe, shortest) = match ep.rule {

@@ -58,28 +58,26 @@ pub fn resumes_same_language(saved: &Path, m: &crate::config::ModelConfig) -> Re
         file: saved.display().to_string(),
         msg: e.to_string(),
     })?;
-    let model = value.get("model");
-    let key = |k: &str| model.and_then(|m| m.get(k));
-    let was = crate::config::ModelConfig {
-        freeze_language: key("freeze_language")
+    let key = |k: &str| value.get("model").and_then(|m| m.get(k));
+    let was = (
+        key("freeze_language")
             .and_then(toml::Value::as_bool)
             .unwrap_or(false),
-        tune_language_layers: key("tune_language_layers")
+        key("tune_language_layers")
             .and_then(toml::Value::as_integer)
             .map_or(0, |n| n as usize),
-        ..Default::default()
-    };
-    let learning = |m: &crate::config::ModelConfig| (m.freeze_language, m.tune_language_layers);
-    if learning(&was) != learning(m) {
+    );
+    let now = (m.freeze_language, m.tune_language_layers);
+    if was != now {
         return Err(TrainError::Invalid(format!(
             "{}: the run started with model.freeze_language = {} and model.tune_language_layers = {}, \
              this config has {} and {}; resume with the run's values, or start a new run from its \
              export (train.init or --resume-from)",
             saved.display(),
-            was.freeze_language,
-            was.tune_language_layers,
-            m.freeze_language,
-            m.tune_language_layers
+            was.0,
+            was.1,
+            now.0,
+            now.1
         )));
     }
     Ok(())

@@ -73,11 +73,7 @@ impl Corpus {
                 Some(&p) => p,
                 None => {
                     let g = setup.loaded.world.graph(&e.scan)?;
-                    let nodes: Vec<usize> = e
-                        .path
-                        .iter()
-                        .map(|v| g.require(v))
-                        .collect::<me_env::Result<_>>()?;
+                    let nodes = g.require_path(&e.path)?;
                     out.paths
                         .push(rows(setup, &e.scan, &nodes, (e.heading, headings))?);
                     out.references.push(Vec::new());

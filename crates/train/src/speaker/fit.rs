@@ -184,6 +184,8 @@ pub fn fit(setup: &Setup, cfg: &SpeakerConfig, hooks: &dyn FitHooks) -> Result<V
             break;
         }
     }
+    let name = features_name(setup);
+    let kept = cfg.out.join("speaker.safetensors");
     let per_epoch = train.instructions.len().div_ceil(cfg.batch_size);
     let workers = cfg.workers;
     let total = per_epoch * cfg.epochs;
@@ -232,8 +234,6 @@ pub fn fit(setup: &Setup, cfg: &SpeakerConfig, hooks: &dyn FitHooks) -> Result<V
             &device,
         );
         let improved = bleu > best;
-        let name = features_name(setup);
-        let kept = cfg.out.join("speaker.safetensors");
         if cfg.keep_epochs {
             let path = epoch_file(&cfg.out, epoch + 1);
             file::save(&valid, &net_cfg, &vocab, &name, &path)?;

@@ -183,14 +183,9 @@ pub fn write_for_split(
             )));
         }
         let g = world.graph(&e.scan)?;
-        let nodes = e
-            .path
-            .iter()
-            .map(|v| g.require(v))
-            .collect::<me_env::Result<_>>()?;
         let p = SampledPath {
             scan: e.scan.clone(),
-            nodes,
+            nodes: g.require_path(&e.path)?,
             heading: e.heading,
         };
         paths.push((e.path_id.clone(), p));
@@ -282,7 +277,7 @@ fn write_paths(
                 path_id: id.clone(),
                 path: p.nodes.iter().map(|&n| g.id(n).to_string()).collect(),
                 heading: p.heading,
-                distance: p.nodes.windows(2).map(|w| g.dist(w[0], w[1])).sum(),
+                distance: me_env::metrics::trajectory_length(g, &p.nodes),
                 instructions,
             });
         }
