@@ -39,7 +39,9 @@ pub struct TrainArgs {
     /// Override `train.a2c_iters`.
     #[arg(long)]
     pub a2c_iters: Option<usize>,
-    /// Continue the run in the run folder from its last checkpoint (optimiser state too).
+    /// Continue the run in the run folder from its last checkpoint (optimiser state too). The
+    /// config must let the same language layers learn as the run's first
+    /// (`model.freeze_language`, `model.tune_language_layers`); otherwise it is refused.
     #[arg(long, conflicts_with = "resume_from")]
     pub resume: bool,
     /// Start an empty run folder from an export folder of the run: the `export/` every
