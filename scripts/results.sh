@@ -20,6 +20,20 @@ mkdir -p "$OUT"
     --checkpoint checkpoints/published/reverie/agent.safetensors \
     --split val_seen,val_unseen --exploit all --out "$OUT/reverie"
 
+# The summary's tables (docs/RESULTS.md "Summary"): every policy with the published R2R agent,
+# at the mode gate chosen on val_seen (0.1) and at the paper's (0.5), with the stop threshold
+# chosen on val_seen; its fit of 1,000 train episodes; REVERIE's is "Weight averaging: REVERIE".
+for g in 0.1 0.5; do
+    "$BIN" eval --config checkpoints/published/r2r_match_envdrop_long2/run-config.toml --data-dir "$DATA" \
+        --checkpoint checkpoints/published/r2r_match_envdrop_long2/agent.safetensors \
+        --split val_seen,val_unseen --exploit all --explore-gate "$g" --stop-threshold 0.2 \
+        --out "$OUT/summary/r2r_match_envdrop_long2.gate$g"
+done
+"$BIN" eval --config checkpoints/published/r2r_match_envdrop_long2/run-config.toml --data-dir "$DATA" \
+    --checkpoint checkpoints/published/r2r_match_envdrop_long2/agent.safetensors \
+    --split train,val_seen --limit 1000 --exploit spectral --explore-gate 0.1 --stop-threshold 0.2 \
+    --out "$OUT/summary/r2r_match_envdrop_long2.train"
+
 # The word-match agents (docs/RESULTS.md "REVERIE: grounding that reads the words" and
 # "Blindness" item 9).
 "$BIN" eval --config configs/reverie_match.toml --data-dir "$DATA" \
@@ -295,6 +309,15 @@ fi
 "$BIN" eval "${FOLLOW[@]}" --episodes checkpoints/speaker_r2r2/aug_k3.json.gz --out "$F/aug_k3_2"
 python3 scripts/filter_augmented.py checkpoints/speaker_r2r2/aug_k3.json.gz \
     "$F/aug_k3_2/aug_k3.spectral.scores.jsonl" "$F/followed2.json.gz" --min-ndtw 0.5
+
+# The two fine-tunes on the fixed speaker's paths, best by val_seen, checked on val_unseen
+# (docs/RESULTS.md "The speaker's mask").
+for bt in bt2 btf2; do
+    "$BIN" eval --config "checkpoints/experiments/r2r_match_envdrop_$bt/run-config.toml" --data-dir "$DATA" \
+        --checkpoint "checkpoints/experiments/r2r_match_envdrop_$bt/best.safetensors" \
+        --split val_seen,val_unseen --exploit spectral --explore-gate 0.1 --stop-threshold 0.2 \
+        --out "$OUT/gate/r2r_match_envdrop_$bt.0.2"
+done
 
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").

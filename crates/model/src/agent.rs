@@ -6,6 +6,7 @@ use crate::cross::{CrossModalConfig, CrossModalLayer, WordContext};
 use crate::heads::{ExplorationHead, FfnConfig, GroundingConfig, GroundingHead, ScalarHead};
 use crate::lang::{BertConfig, BertEncoder};
 use crate::layer::Activation;
+use crate::local::{LocalBranch, LocalBranchConfig, LocalInput};
 use crate::node::{NodeEmbedding, NodeEmbeddingConfig};
 use crate::pano::{PanoEncoder, PanoEncoderConfig};
 use burn::module::Module;
@@ -55,6 +56,14 @@ pub struct AgentConfig {
     /// off (an `Option` so weights files written before the field existed still load).
     #[config(default = "None")]
     pub view_norm: Option<bool>,
+    /// Cross-modal layers of DUET's fine-scale branch over the current panorama
+    /// ([`crate::local`]); `None` or 0 = the paper's map transformer alone.
+    #[config(default = "None")]
+    pub local_layers: Option<usize>,
+    /// The fine-scale fusion's initial weight of the map's scores (`None`: 0.95); read at
+    /// initialisation only, the weights then hold it.
+    #[config(default = "None")]
+    pub local_map_weight: Option<f64>,
 }
 
 impl AgentConfig {
@@ -111,9 +120,15 @@ impl AgentConfig {
         for (name, n) in [
             ("pano_layers", self.pano_layers),
             ("cross_layers", self.cross_layers),
+            ("local_layers", self.local_layers.unwrap_or(0)),
         ] {
             if n > MAX_LAYERS {
                 return Err(format!("{name} = {n} is above {MAX_LAYERS}"));
+            }
+        }
+        if let Some(w) = self.local_map_weight {
+            if !(w > 0.0 && w < 1.0) {
+                return Err(format!("local_map_weight = {w} must lie in (0, 1)"));
             }
         }
         check_dropout("dropout", self.dropout)
@@ -165,6 +180,18 @@ impl AgentConfig {
                 .with_name_dim(self.object_name_dim)
                 .with_match_dim(self.object_match_dim)
                 .init(device),
+            local: self.local_layers.filter(|&n| n > 0).map(|n| {
+                LocalBranchConfig::new(d)
+                    .with_heads(heads)
+                    .with_layers(n)
+                    .with_dropout(self.dropout)
+                    .with_activation(activation)
+                    .with_map_weight(
+                        self.local_map_weight
+                            .unwrap_or(crate::local::INITIAL_MAP_WEIGHT),
+                    )
+                    .init(device)
+            }),
         }
     }
 }
@@ -182,6 +209,9 @@ pub struct Agent {
     pub progress: ScalarHead,
     pub critic: ScalarHead,
     pub grounding: GroundingHead,
+    /// DUET's fine-scale branch, fused into the exploration logits (with
+    /// [`AgentConfig::local_layers`]).
+    pub local: Option<LocalBranch>,
 }
 
 /// The current node's object tokens (REVERIE / SOON).
@@ -227,6 +257,8 @@ pub struct MapInput {
     /// `[B, N]`: one-hot of the current node (for object grounding).
     pub current: Tensor<2>,
     pub objects: Option<ObjectTokens>,
+    /// The current panorama for the fine-scale branch (required when the agent has one).
+    pub local: Option<LocalInput>,
 }
 
 /// The language of a batch prepared for the map layers: the word states, their mask and
@@ -362,8 +394,20 @@ impl Agent {
             self.grounding
                 .forward(state, o.categories, o.geometry, o.names, o.matches, o.mask)
         });
+        let logits = match (&self.local, x.local) {
+            (Some(branch), Some(local)) => branch.forward(
+                local,
+                lang.words.clone(),
+                lang.bias.clone(),
+                self.explore.raw(h.clone()),
+                h.clone(),
+                x.allowed,
+            ),
+            (Some(_), None) => panic!("an agent with the fine-scale branch needs MapInput::local"),
+            (None, _) => self.explore.forward(h.clone(), x.allowed),
+        };
         StepOutput {
-            logits: self.explore.forward(h.clone(), x.allowed),
+            logits,
             s_mode: self.mode.forward(h.clone()),
             progress: self.progress.forward(h.clone()),
             value: self.critic.forward_raw(h.clone()),

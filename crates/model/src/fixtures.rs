@@ -98,6 +98,7 @@ pub fn step_input(
             distances: Tensor::random([b, n, n], Distribution::Uniform(0.0, 10.0), device),
             current: Tensor::from_data(TensorData::new(current, [b, n]), device),
             objects,
+            local: None,
         },
     }
 }

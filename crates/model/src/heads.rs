@@ -67,8 +67,13 @@ pub struct ExplorationHead {
 impl ExplorationHead {
     /// `h`: `[B, N, D]`; `allowed`: `[B, N]` (stop + observed, unvisited nodes). -> `[B, N]`.
     pub fn forward(&self, h: Tensor<3>, allowed: Tensor<2, Bool>) -> Tensor<2> {
+        masked_logits(self.raw(h), allowed)
+    }
+
+    /// The logits before the mask, `[B, N]` (for the fine-scale fusion, [`crate::local`]).
+    pub fn raw(&self, h: Tensor<3>) -> Tensor<2> {
         let [b, n, _] = h.dims();
-        masked_logits(self.ffn.forward(h).reshape([b, n]), allowed)
+        self.ffn.forward(h).reshape([b, n])
     }
 }
 

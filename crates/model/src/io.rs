@@ -59,6 +59,20 @@ pub fn load_store<M: ModuleSnapshot, P: ModuleStore>(
 where
     P::Error: std::fmt::Display,
 {
+    apply_store(module, path, store, ignorable, absent).map(|_| ())
+}
+
+/// [`load_store`], returning what was applied.
+fn apply_store<M: ModuleSnapshot, P: ModuleStore>(
+    module: &mut M,
+    path: &Path,
+    store: &mut P,
+    ignorable: fn(&str) -> bool,
+    absent: fn(&str) -> bool,
+) -> Result<ApplyResult>
+where
+    P::Error: std::fmt::Display,
+{
     if !path.exists() {
         return Err(ModelError::Invalid(format!(
             "{} does not exist",
@@ -68,7 +82,8 @@ where
     let r = module
         .load_from(store)
         .map_err(|e| ModelError::Invalid(format!("{}: {e}", path.display())))?;
-    check_apply(path, &r, ignorable, absent)
+    check_apply(path, &r, ignorable, absent)?;
+    Ok(r)
 }
 
 /// Metadata key of an export without the language encoder's tensors (`"true"`): a frozen
@@ -241,9 +256,12 @@ pub fn load_weights(agent: &mut Agent, path: &Path) -> Result<()> {
 }
 
 /// A part of the agent a training run may add to the one it starts from (`train.init`): the
-/// grounding head's instruction match, new with `data.word_match`. It starts fresh.
+/// grounding head's instruction match, new with `data.word_match`, and the fine-scale branch,
+/// new with `model.local_layers`. It starts fresh.
 fn is_new_head(path: &str) -> bool {
-    path.starts_with("grounding.word_match.") || path.starts_with("grounding.match_logit.")
+    path.starts_with("grounding.word_match.")
+        || path.starts_with("grounding.match_logit.")
+        || path.starts_with("local.")
 }
 
 /// [`load_weights`] for a run's starting point: the file may lack the parts of
@@ -267,7 +285,54 @@ fn load_exported(agent: &mut Agent, path: &Path, new_heads: bool) -> Result<()> 
         .with_from_adapter(PyTorchToBurnAdapter)
         .allow_partial(true)
         .validate(true);
-    load_store(agent, path, &mut store, |_| false, absent)
+    let r = apply_store(agent, path, &mut store, |_| false, absent)?;
+    if language {
+        return Ok(());
+    }
+    let top = language_top_layers(path)?;
+    check_language_layers(path, &r, top, agent.lang.top_range(top))
+}
+
+/// An export without the language encoder must hold exactly the encoder's top `top` layers
+/// its metadata names ([`LANGUAGE_TOP_LAYERS`]), `kept` by index: a file whose tensors and
+/// metadata disagree (edited by hand, or cut short) would otherwise load with the pretrained
+/// layers in place of trained ones, or trained ones the metadata does not own up to.
+fn check_language_layers(
+    path: &Path,
+    r: &ApplyResult,
+    top: usize,
+    kept: std::ops::Range<usize>,
+) -> Result<()> {
+    let layer = |name: &str| -> Option<usize> {
+        name.strip_prefix("lang.layers.")?
+            .split('.')
+            .next()?
+            .parse()
+            .ok()
+    };
+    let owned = |name: &str| layer(name).is_some_and(|i| kept.contains(&i));
+    let mut problems: Vec<String> = r
+        .missing
+        .iter()
+        .filter(|(name, _)| owned(name))
+        .map(|(name, _)| format!("  missing tensor {name}"))
+        .collect();
+    problems.extend(
+        r.applied
+            .iter()
+            .filter(|name| is_language(name) && !owned(name))
+            .map(|name| format!("  unexpected tensor {name}")),
+    );
+    if problems.is_empty() {
+        return Ok(());
+    }
+    Err(ModelError::Weights {
+        file: path.display().to_string(),
+        problems: format!(
+            "  metadata `{LANGUAGE_TOP_LAYERS}` = {top}: the file must hold the language encoder's top {top} layers ({kept:?}) and no other language tensor\n{}",
+            problems.join("\n")
+        ),
+    })
 }
 
 /// Builds the agent its file describes and loads its weights.

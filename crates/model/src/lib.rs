@@ -4,7 +4,8 @@
 //!   [`tokenizer`]: WordPiece / word-level tokenizers.
 //! - [`pano`]: panorama encoder over the 36 views; [`node`]: node tokens of the map.
 //! - [`cross`]: LXMERT-style cross-modal layer with the graph-distance bias.
-//! - [`heads`]: exploration policy, mode selector, progress monitor, object grounding, critic.
+//! - [`heads`]: exploration policy, mode selector, progress monitor, object grounding, critic;
+//!   [`local`]: DUET's fine-scale branch over the current panorama, fused with the map's scores.
 //! - [`agent`]: the whole step network and its config; [`io`]: safetensors export / import;
 //!   [`dropout`]: per-thread dropout masks (reproducible data-parallel workers).
 //! - [`speaker`]: the instruction writer of back-translation (EnvDrop).
@@ -25,6 +26,7 @@ pub mod heads;
 pub mod io;
 pub mod lang;
 pub mod layer;
+pub mod local;
 pub mod node;
 pub mod pano;
 pub mod speaker;

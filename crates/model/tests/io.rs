@@ -271,17 +271,42 @@ fn native_checkpoints_round_trip() {
     assert!(me_model::io::load_checkpoint(&mut wrong, &path).is_err());
 }
 
+/// An agent exported without its language encoder twice, in `dir`: `top.safetensors` with
+/// the top layer kept, `none.safetensors` with none.
+struct Exports {
+    config: AgentConfig,
+    trained: me_model::Agent,
+    top: std::path::PathBuf,
+    none: std::path::PathBuf,
+}
+
+fn exports_without_language(dir: &Path, dev: &Device) -> Exports {
+    use me_model::io::{save_safetensors_with, LanguageKept};
+    let config = config();
+    let trained = config.init(dev);
+    let top = dir.join("top.safetensors");
+    let none = dir.join("none.safetensors");
+    save_safetensors_with(&trained, &config, &top, LanguageKept::Top(1)).unwrap();
+    save_safetensors_with(&trained, &config, &none, LanguageKept::Top(0)).unwrap();
+    Exports {
+        config,
+        trained,
+        top,
+        none,
+    }
+}
+
 #[test]
 fn an_export_without_the_language_keeps_only_the_top_layers_it_is_told_to() {
-    use me_model::io::{has_language, read_metadata, save_safetensors_with, LanguageKept};
+    use me_model::io::{has_language, read_metadata};
     let dev = device();
-    let c = config();
-    let trained = c.init(&dev);
     let dir = tempfile::tempdir().unwrap();
-    let top = dir.path().join("top.safetensors");
-    let none = dir.path().join("none.safetensors");
-    save_safetensors_with(&trained, &c, &top, LanguageKept::Top(1)).unwrap();
-    save_safetensors_with(&trained, &c, &none, LanguageKept::Top(0)).unwrap();
+    let Exports {
+        config: c,
+        trained,
+        top,
+        none,
+    } = exports_without_language(dir.path(), &dev);
     assert!(!has_language(&top).unwrap() && !has_language(&none).unwrap());
     assert_eq!(
         read_metadata(&top)
@@ -306,4 +331,68 @@ fn an_export_without_the_language_keeps_only_the_top_layers_it_is_told_to() {
     assert_eq!(weights(&loaded.lang.layers[0]), pretrained_lower);
     let size = |p: &Path| std::fs::metadata(p).unwrap().len();
     assert!(size(&top) > size(&none));
+}
+
+/// `src` with its safetensors metadata `key` set to `value` (removed with `None`), as `dst`:
+/// the header is JSON behind its 8-byte length, and tensor offsets count from its end.
+fn edit_metadata(src: &Path, dst: &Path, key: &str, value: Option<&str>) {
+    let bytes = std::fs::read(src).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let mut header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    let meta = header["__metadata__"].as_object_mut().unwrap();
+    match value {
+        Some(v) => meta.insert(key.to_string(), v.into()),
+        None => meta.remove(key),
+    };
+    let mut text = serde_json::to_vec(&header).unwrap();
+    while !text.len().is_multiple_of(8) {
+        text.push(b' ');
+    }
+    let mut out = (text.len() as u64).to_le_bytes().to_vec();
+    out.extend_from_slice(&text);
+    out.extend_from_slice(&bytes[8 + n..]);
+    std::fs::write(dst, out).unwrap();
+}
+
+#[test]
+fn an_export_whose_language_layers_disagree_with_its_metadata_is_refused() {
+    let dev = device();
+    let dir = tempfile::tempdir().unwrap();
+    let Exports {
+        config: c,
+        top,
+        none,
+        ..
+    } = exports_without_language(dir.path(), &dev);
+    let last = c.lang.layers - 1;
+    let cases = [
+        // Claims two trained layers but holds one: the lower would be the pretrained one.
+        (
+            &top,
+            Some("2"),
+            format!("missing tensor lang.layers.{}.", last - 1),
+        ),
+        // Holds a trained layer its metadata does not name.
+        (&top, None, format!("unexpected tensor lang.layers.{last}.")),
+        // Claims a trained layer it does not hold.
+        (
+            &none,
+            Some("1"),
+            format!("missing tensor lang.layers.{last}."),
+        ),
+    ];
+    for (i, (src, value, want)) in cases.iter().enumerate() {
+        let edited = dir.path().join(format!("edited{i}.safetensors"));
+        edit_metadata(src, &edited, "language_top_layers", *value);
+        let mut agent = c.init(&dev);
+        let err = load_weights(&mut agent, &edited).unwrap_err().to_string();
+        assert!(
+            err.contains(want.as_str()) && err.contains("language_top_layers"),
+            "case {i}: {err}"
+        );
+    }
+    // The files as written load.
+    for p in [&top, &none] {
+        load_weights(&mut c.init(&dev), p).unwrap();
+    }
 }

@@ -65,6 +65,7 @@ pub fn map_input<M: Borrow<MapTokens>>(maps: &[M], dim: usize, device: &Device) 
         distances: f(distances, [b, n, n]),
         current: Tensor::from_data(TensorData::new(current, [b, n]), device),
         objects: None,
+        local: None,
     }
 }
 

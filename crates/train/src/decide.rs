@@ -8,8 +8,9 @@ use crate::error::Result;
 use crate::expert::teacher_token;
 use crate::exploit::{local_goal, ExploitPolicy, GoalContext};
 use crate::grounding::{node_objects, object_tokens, NodeObjects, TokenParts};
+use crate::local_views::{current_panorama, live_input};
 use crate::map::MapTokens;
-use crate::rollout::{DecisionStep, Drive, Looper};
+use crate::rollout::{DecisionStep, Drive, Looper, PanoramaRecord};
 use crate::setup::EpisodeInfo;
 use crate::tensors::{host, indices};
 use crate::travel::travel_argmax;
@@ -77,6 +78,7 @@ impl Looper<'_> {
         env: &BatchEnv,
         d: Deciders<'_>,
         walks: &mut [Walk],
+        panoramas: &[PanoramaRecord],
         rng: &mut ChaCha8Rng,
     ) -> Result<DecisionStep> {
         let tokens: Vec<MapTokens> = d
@@ -95,7 +97,7 @@ impl Looper<'_> {
             .filter(|_| self.x.opts.ground)
             .map(|o| node_objects(o, self.x.opts.names, self.words.get(o.index)))
             .collect();
-        let outs = self.model_outputs(&d.rows, &tokens, &objects);
+        let outs = self.model_outputs(&d.rows, &tokens, &objects, panoramas);
         let mut step = DecisionStep::with_capacity(d.rows.len());
         for (r, (&i, o)) in d.rows.iter().zip(&d.obs).enumerate() {
             let (g, info, here) = (env.graph(i), &self.x.infos[i], o.node);
@@ -155,10 +157,19 @@ impl Looper<'_> {
         rows: &[usize],
         tokens: &[MapTokens],
         objects: &[NodeObjects],
+        panoramas: &[PanoramaRecord],
     ) -> Option<HostOutputs> {
         let language = self.language.as_ref()?;
         let (opts, device) = (&self.x.opts, self.x.device);
         let mut input = map_input(tokens, self.dim, device);
+        if self.x.agent.local.is_some() {
+            let maps: Vec<&MapTokens> = tokens.iter().collect();
+            let views: Vec<&[f32]> = maps
+                .iter()
+                .map(|t| panoramas[current_panorama(t)].views.as_slice())
+                .collect();
+            input.local = Some(live_input(&maps, &views, self.dim, device));
+        }
         input.objects = opts
             .ground
             .then(|| object_tokens(objects, TokenParts::of(opts.names, opts.words), device));

@@ -36,6 +36,7 @@ pub mod grounding;
 pub mod iteration;
 pub mod language;
 pub mod loading;
+pub mod local_views;
 pub mod log;
 pub mod losses;
 pub mod map;

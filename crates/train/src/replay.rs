@@ -170,8 +170,13 @@ fn group_step(
     let dim = table.dims()[1];
     let maps: Vec<&MapTokens> = rows.iter().map(|r| r.tokens).collect();
     let mut input = map_input(&maps, dim, &device);
-    input.node_visual = node_visual(table, rows, input.node_visual.dims()[1]);
+    let n = input.node_visual.dims()[1];
+    input.node_visual = node_visual(table, rows, n);
     input.objects = objects;
+    if agent.local.is_some() {
+        let offsets: Vec<usize> = rows.iter().map(|r| r.offset).collect();
+        input.local = Some(crate::local_views::table_input(table, &maps, &offsets, n));
+    }
     let episodes: Vec<usize> = rows.iter().map(|r| r.episode).collect();
     agent.step_map(&language.select(indices(&episodes, &device)), input)
 }

@@ -153,6 +153,9 @@ pub struct PanoramaRecord {
     pub heading: f64,
     /// `[36]` navigability types.
     pub nav: Vec<i64>,
+    /// `[36, D]` the views as the panorama encoder gave them on the way (forward-only; empty
+    /// when the teacher drives): the fine-scale branch reads them at every later step there.
+    pub views: Vec<f32>,
 }
 
 /// A finished rollout: per-episode records, the recorded decisions, the panoramas they
@@ -260,7 +263,7 @@ pub fn rollout(x: RolloutInputs<'_>, env: &mut BatchEnv, rng: &mut ChaCha8Rng) -
             .unzip();
         if !rows.is_empty() {
             let d = Deciders { rows, obs: seen };
-            decisions.push(looper.decide(env, d, &mut walks, rng)?);
+            decisions.push(looper.decide(env, d, &mut walks, &panoramas, rng)?);
         }
         let actions: Vec<Action> = walks.iter_mut().map(Walk::next_action).collect();
         env.step(&actions)?;
@@ -322,6 +325,11 @@ impl Looper<'_> {
                 features: o.features.clone(),
                 heading: o.heading,
                 nav: nav_types(o),
+                views: if encoded.is_some() {
+                    pano.to_vec()
+                } else {
+                    Vec::new()
+                },
             });
             let i = active[k];
             walks[i].map.visit(env.graph(i), o.node, id, &mean, &cands);

@@ -154,6 +154,16 @@ fn batched_grounding_equals_step_by_step() {
     batched_equals_step_by_step(setup);
 }
 
+/// The same with DUET's fine-scale branch (`model.local_layers`): the branch reads the current
+/// panorama's views from the rollout's copy while it walks and from the re-encoded table in the
+/// batched pass; both give the rollout's stop probabilities, and the branch learns.
+#[test]
+fn batched_local_branch_equals_step_by_step_and_the_rollout() {
+    let mut setup = setup();
+    setup.agent = setup.agent.clone().with_local_layers(Some(1));
+    batched_equals_step_by_step(setup);
+}
+
 fn batched_equals_step_by_step(setup: Setup) {
     let device = me_model::DeviceKind::Ndarray.device(true);
     let agent = initial_agent(&setup, &device).unwrap();
@@ -218,6 +228,9 @@ fn batched_equals_step_by_step(setup: Setup) {
         sizes.iter().min() < sizes.iter().max(),
         "maps of different sizes pad: {sizes:?}"
     );
+    if !setup.grounds() {
+        same_stop_as_the_rollout(&setup, &agent, &infos, &roll, &language);
+    }
     for a2c in [false, true] {
         let run = |g| {
             gradients(
@@ -274,5 +287,51 @@ fn batched_equals_step_by_step(setup: Setup) {
             "{learnt} of {} parameters learn",
             gb.len()
         );
+        if let Some(local) = &agent.local {
+            for (name, id) in [
+                ("score", local.score.l2.weight.id),
+                ("fuse", local.fuse.weight.id),
+                ("elsewhere", local.elsewhere.weight.id),
+                ("layers", local.layers[0].cross.query.weight.id),
+            ] {
+                let g = &gb.iter().find(|(i, _)| *i == id.to_string()).unwrap().1;
+                assert!(g.iter().any(|&x| x != 0.0), "local.{name} gets a gradient");
+            }
+        }
     }
+}
+
+/// The batched pass gives every decision the stop probability the rollout recorded there
+/// (episode `i`'s `k`-th decision is its record's `k`-th step).
+fn same_stop_as_the_rollout(
+    setup: &Setup,
+    agent: &Agent,
+    infos: &[EpisodeInfo],
+    roll: &Rollout,
+    language: &WordCache,
+) {
+    let device = agent.nodes.stop.val().device();
+    let tokens: Vec<&[u32]> = infos.iter().map(|i| i.tokens.as_slice()).collect();
+    let (words, mask) = language.encode(agent, &tokens, &device);
+    let lang = agent.prepare_language(words, mask);
+    let parts = TokenParts::of(setup.names.as_deref(), setup.match_words.as_deref());
+    let outs = replay(agent, &lang, &[roll], parts, Grouping::Batched);
+    let mut seen = vec![0usize; infos.len()];
+    let mut checked = 0;
+    for (d, out) in roll.decisions.iter().zip(&outs[0]) {
+        let p = burn::tensor::activation::softmax(out.logits.clone(), 1);
+        let p: Vec<f32> = p.into_data().convert::<f32>().try_to_vec::<f32>().unwrap();
+        let width = out.logits.dims()[1];
+        for (r, &i) in d.rows.iter().enumerate() {
+            let want = roll.records[i].steps[seen[i]].p_stop;
+            seen[i] += 1;
+            assert!(
+                (p[r * width] - want).abs() <= 1e-4,
+                "episode {i}: replayed p_stop {} vs the rollout's {want}",
+                p[r * width]
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 6, "{checked} decisions compared");
 }

@@ -106,10 +106,17 @@ impl RunConfig {
             ("lang_layers", m.lang_layers),
             ("cross_layers", m.cross_layers),
             ("pano_layers", m.pano_layers),
+            ("local_layers", m.local_layers),
         ] {
             if n > MAX_LAYERS {
                 return Err(format!("model.{k} = {n} is above {MAX_LAYERS}"));
             }
+        }
+        if !(m.local_map_weight > 0.0 && m.local_map_weight < 1.0) {
+            return Err(format!(
+                "model.local_map_weight = {} must lie in (0, 1)",
+                m.local_map_weight
+            ));
         }
         if m.max_words == 0 || m.max_words > MAX_ROWS {
             return Err(format!(
@@ -387,6 +394,8 @@ mod tests {
             ("[model]\ndropout = -1.0", "model.dropout"),
             ("[model]\nlang_layers = 1000000000", "model.lang_layers"),
             ("[model]\ncross_layers = 1000000000", "model.cross_layers"),
+            ("[model]\nlocal_layers = 1000000000", "model.local_layers"),
+            ("[model]\nlocal_map_weight = 1.0", "model.local_map_weight"),
             ("[model]\nhidden = 1048576\nheads = 4", "model.hidden"),
             ("[model]\nmax_words = 0", "model.max_words"),
             (

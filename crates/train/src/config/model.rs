@@ -58,6 +58,14 @@ pub struct ModelConfig {
     /// join them (as DUET's `img_layer_norm`): the sparse object histograms then enter each
     /// view token at the scale of the other terms instead of a few per cent of it.
     pub view_norm: bool,
+    /// Cross-modal layers of DUET's fine-scale branch over the current panorama, whose scores
+    /// of stopping and of the nodes next to the agent are fused with the map's
+    /// (`me_model::local`); 0 = the paper's map transformer alone. New in an agent started from
+    /// one without it (`train.init`), where it starts at 5% of the scores.
+    pub local_layers: usize,
+    /// With `local_layers`: the fusion's initial weight of the map's scores, in (0, 1)
+    /// (default 0.95; the branch's share starts at one minus it).
+    pub local_map_weight: f64,
 }
 
 impl Default for ModelConfig {
@@ -80,6 +88,8 @@ impl Default for ModelConfig {
             map_heads: 0,
             activation: Activation::Gelu,
             view_norm: false,
+            local_layers: 0,
+            local_map_weight: 0.95,
         }
     }
 }

@@ -207,7 +207,9 @@ impl Setup {
             .with_activation(non_default(m.activation))
             .with_object_name_dim(views.names.as_ref().map(|e| e.dim()))
             .with_object_match_dim(match_words.as_ref().map(|_| MATCH_PARTS))
-            .with_view_norm(m.view_norm.then_some(true));
+            .with_view_norm(m.view_norm.then_some(true))
+            .with_local_layers((m.local_layers > 0).then_some(m.local_layers))
+            .with_local_map_weight((m.local_layers > 0).then_some(m.local_map_weight));
         phase("scene object spectra");
         let (spectra, references) = spectra_and_references(&loaded, &config.sos)?;
         let vocab = object_vocab(&loaded.world, &config.sos);
