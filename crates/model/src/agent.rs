@@ -6,7 +6,7 @@ use crate::cross::{CrossModalConfig, CrossModalLayer, WordContext};
 use crate::heads::{ExplorationHead, FfnConfig, GroundingConfig, GroundingHead, ScalarHead};
 use crate::lang::{BertConfig, BertEncoder};
 use crate::layer::Activation;
-use crate::local::{LocalBranch, LocalBranchConfig, LocalInput};
+use crate::local::{LocalBranch, LocalBranchConfig, LocalInput, LocalWords};
 use crate::node::{NodeEmbedding, NodeEmbeddingConfig};
 use crate::pano::{PanoEncoder, PanoEncoderConfig};
 use burn::module::Module;
@@ -276,6 +276,8 @@ pub struct LanguageCache {
     /// Per cross-modal layer; `None` from the first layer whose words an earlier
     /// bidirectional layer has changed.
     keys: Vec<Option<KeyValues>>,
+    /// Per layer of the fine-scale branch, which always reads the words as encoded.
+    local_keys: Vec<KeyValues>,
 }
 
 impl LanguageCache {
@@ -289,6 +291,11 @@ impl LanguageCache {
                 .keys
                 .iter()
                 .map(|k| k.as_ref().map(|k| k.select(rows.clone())))
+                .collect(),
+            local_keys: self
+                .local_keys
+                .iter()
+                .map(|k| k.select(rows.clone()))
                 .collect(),
         }
     }
@@ -353,11 +360,16 @@ impl Agent {
                 k
             })
             .collect();
+        let local_keys = self
+            .local
+            .as_ref()
+            .map_or_else(Vec::new, |b| b.word_keys(words.clone()));
         LanguageCache {
             bias: key_mask_bias(mask.clone()),
             words,
             mask,
             keys,
+            local_keys,
         }
     }
 
@@ -397,8 +409,11 @@ impl Agent {
         let logits = match (&self.local, x.local) {
             (Some(branch), Some(local)) => branch.forward(
                 local,
-                lang.words.clone(),
-                lang.bias.clone(),
+                LocalWords {
+                    words: lang.words.clone(),
+                    bias: lang.bias.clone(),
+                    keys: &lang.local_keys,
+                },
                 self.explore.raw(h.clone()),
                 h.clone(),
                 x.allowed,

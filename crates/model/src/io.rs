@@ -133,7 +133,12 @@ pub fn save_safetensors(agent: &Agent, config: &AgentConfig, path: &Path) -> Res
 /// How many of the language encoder's top layers an export without it still holds, trained
 /// ([`LANGUAGE_TOP_LAYERS`]; 0 when none, or when it holds the whole encoder).
 pub fn language_top_layers(path: &Path) -> Result<usize> {
-    match read_metadata(path)?.get(LANGUAGE_TOP_LAYERS) {
+    top_layers_of(path, &read_metadata(path)?)
+}
+
+/// [`language_top_layers`] from the metadata of `path`, already read.
+fn top_layers_of(path: &Path, meta: &std::collections::HashMap<String, String>) -> Result<usize> {
+    match meta.get(LANGUAGE_TOP_LAYERS) {
         None => Ok(0),
         Some(n) => n.parse().map_err(|_| {
             ModelError::Invalid(format!(
@@ -146,10 +151,12 @@ pub fn language_top_layers(path: &Path) -> Result<usize> {
 
 /// Whether an export holds the language encoder (see [`WITHOUT_LANGUAGE`]).
 pub fn has_language(path: &Path) -> Result<bool> {
-    Ok(read_metadata(path)?
-        .get(WITHOUT_LANGUAGE)
-        .map(String::as_str)
-        != Some("true"))
+    Ok(holds_language(&read_metadata(path)?))
+}
+
+/// [`has_language`] from an export's metadata.
+fn holds_language(meta: &std::collections::HashMap<String, String>) -> bool {
+    meta.get(WITHOUT_LANGUAGE).map(String::as_str) != Some("true")
 }
 
 fn is_language(path: &str) -> bool {
@@ -274,7 +281,12 @@ pub fn load_init_weights(agent: &mut Agent, path: &Path) -> Result<()> {
 /// `new_heads` the parts of [`is_new_head`].
 fn load_exported(agent: &mut Agent, path: &Path, new_heads: bool) -> Result<()> {
     // A file that does not exist is named by `load_store`.
-    let language = !path.exists() || has_language(path)?;
+    let meta = if path.exists() {
+        read_metadata(path)?
+    } else {
+        Default::default()
+    };
+    let language = holds_language(&meta);
     let absent: fn(&str) -> bool = match (language, new_heads) {
         (true, false) => |_| false,
         (false, false) => is_language,
@@ -289,7 +301,7 @@ fn load_exported(agent: &mut Agent, path: &Path, new_heads: bool) -> Result<()> 
     if language {
         return Ok(());
     }
-    let top = language_top_layers(path)?;
+    let top = top_layers_of(path, &meta)?;
     check_language_layers(path, &r, top, agent.lang.top_range(top))
 }
 

@@ -18,6 +18,7 @@
 //! logits of the views leading back to visited nodes there; our map does not record those
 //! views).
 
+use crate::attention::KeyValues;
 use crate::cross::{CrossModalConfig, CrossModalLayer, WordContext};
 use crate::heads::{first_token, masked_logits, Ffn, FfnConfig};
 use crate::layer::Activation;
@@ -97,15 +98,32 @@ pub struct LocalInput {
     pub to_tokens: Tensor<3>,
 }
 
+/// The instruction as the branch's layers read it.
+pub struct LocalWords<'a> {
+    /// `[B, L, D]`
+    pub words: Tensor<3>,
+    /// `[B, 1, 1, L]` additive key mask (see `key_mask_bias`).
+    pub bias: Tensor<4>,
+    /// Each layer's keys and values of `words`, from [`LocalBranch::word_keys`].
+    pub keys: &'a [KeyValues],
+}
+
 impl LocalBranch {
+    /// Each layer's keys and values of the words `[B, L, D]`: constant over an episode, so
+    /// computed once per batch (`Agent::prepare_language` keeps them).
+    pub fn word_keys(&self, words: Tensor<3>) -> Vec<KeyValues> {
+        self.layers
+            .iter()
+            .map(|l| l.word_keys(words.clone()))
+            .collect()
+    }
+
     /// Fused exploration logits `[B, N]`, masked by `allowed` `[B, N]`.
-    /// `map_logits`: the map head's unmasked logits `[B, N]`; `map_states`: `H_t` `[B, N, D]`;
-    /// `words` `[B, L, D]` with `word_bias` `[B, 1, 1, L]` (see `key_mask_bias`).
+    /// `map_logits`: the map head's unmasked logits `[B, N]`; `map_states`: `H_t` `[B, N, D]`.
     pub fn forward(
         &self,
         x: LocalInput,
-        words: Tensor<3>,
-        word_bias: Tensor<4>,
+        words: LocalWords<'_>,
         map_logits: Tensor<2>,
         map_states: Tensor<3>,
         allowed: Tensor<2, Bool>,
@@ -115,11 +133,11 @@ impl LocalBranch {
         let mask = Tensor::<2, Bool>::full([b, v], true, &device);
         let flat = Tensor::<3>::zeros([b, v, v], &device);
         let mut h = x.views;
-        for layer in &self.layers {
+        for (layer, kv) in self.layers.iter().zip(words.keys) {
             let ctx = WordContext {
-                words: words.clone(),
-                bias: word_bias.clone(),
-                cached: None,
+                words: words.words.clone(),
+                bias: words.bias.clone(),
+                cached: Some(kv),
             };
             h = layer.forward_with(h, ctx, mask.clone(), flat.clone()).nodes;
         }
@@ -186,7 +204,13 @@ mod tests {
             ),
             &dev,
         );
-        let out = b.forward(x, words, bias, logits.clone(), states, allowed);
+        let kv = b.word_keys(words.clone());
+        let lw = LocalWords {
+            words,
+            bias,
+            keys: &kv,
+        };
+        let out = b.forward(x, lw, logits.clone(), states, allowed);
         let out: Vec<f32> = out.into_data().try_to_vec().unwrap();
         let map: Vec<f32> = logits.into_data().try_to_vec().unwrap();
         for (k, (&o, &m)) in out.iter().zip(&map).enumerate() {
@@ -213,11 +237,15 @@ mod tests {
         b.fuse.bias = Some(Param::from_tensor(Tensor::from_floats([-30.0f32], &dev)));
         let (x, words, bias, logits, states) = input(&dev);
         let allowed = Tensor::<2, Bool>::full([2, 4], true, &dev);
+        let kv = b.word_keys(words.clone());
         let out: Vec<f32> = b
             .forward(
                 x.clone(),
-                words.clone(),
-                bias.clone(),
+                LocalWords {
+                    words: words.clone(),
+                    bias: bias.clone(),
+                    keys: &kv,
+                },
                 logits,
                 states,
                 allowed,
@@ -242,8 +270,11 @@ mod tests {
         let again: Vec<f32> = b
             .forward(
                 moved,
-                words,
-                bias,
+                LocalWords {
+                    words,
+                    bias,
+                    keys: &kv,
+                },
                 Tensor::zeros([2, 4], &dev),
                 Tensor::zeros([2, 4, 8], &dev),
                 Tensor::<2, Bool>::full([2, 4], true, &dev),

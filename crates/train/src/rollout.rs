@@ -153,8 +153,9 @@ pub struct PanoramaRecord {
     pub heading: f64,
     /// `[36]` navigability types.
     pub nav: Vec<i64>,
-    /// `[36, D]` the views as the panorama encoder gave them on the way (forward-only; empty
-    /// when the teacher drives): the fine-scale branch reads them at every later step there.
+    /// `[36, D]` the views as the panorama encoder gave them on the way (forward-only), kept
+    /// for an agent with the fine-scale branch, which reads them at every later step there;
+    /// empty otherwise, and when the teacher drives.
     pub views: Vec<f32>,
 }
 
@@ -301,6 +302,7 @@ impl Looper<'_> {
             host(views.reshape([fresh.len() * VIEWS, dim]))
         });
         let zeros = vec![0.0f32; VIEWS * dim];
+        let keep_views = encoded.is_some() && self.x.agent.local.is_some();
         for (r, &k) in fresh.iter().enumerate() {
             let o = &obs[k];
             let pano = encoded
@@ -325,7 +327,7 @@ impl Looper<'_> {
                 features: o.features.clone(),
                 heading: o.heading,
                 nav: nav_types(o),
-                views: if encoded.is_some() {
+                views: if keep_views {
                     pano.to_vec()
                 } else {
                     Vec::new()

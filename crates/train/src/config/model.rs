@@ -89,7 +89,7 @@ impl Default for ModelConfig {
             activation: Activation::Gelu,
             view_norm: false,
             local_layers: 0,
-            local_map_weight: 0.95,
+            local_map_weight: me_model::local::INITIAL_MAP_WEIGHT,
         }
     }
 }
