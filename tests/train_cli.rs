@@ -544,6 +544,77 @@ fn the_best_weights_travel_with_the_export() {
     assert!(third.join("best.bpk").exists() && third.join("export/best.safetensors").exists());
 }
 
+/// `train.export_precision = "f16"`: every export file stores f16 tensors, half the f32
+/// export of the same checkpoint, `export --precision` converts either way, and the run
+/// continues on another machine from the f16 export.
+#[test]
+fn an_f16_export_is_half_the_size_and_the_run_continues_from_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (cfg, first) = first_leg(dir.path(), "ema_decay = 0.5\nexport_precision = \"f16\"");
+    let export = first.join("export");
+    let dtypes = |p: &Path| -> Vec<String> {
+        let bytes = std::fs::read(p).unwrap();
+        let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+        let mut d: Vec<String> = st
+            .tensors()
+            .iter()
+            .map(|(_, t)| format!("{:?}", t.dtype()))
+            .collect();
+        d.dedup();
+        d
+    };
+    for f in ["agent.safetensors", "ema.safetensors", "best.safetensors"] {
+        assert_eq!(dtypes(&export.join(f)), ["F16"], "{f}");
+    }
+    // The same checkpoint exported in f32 is twice the size; converted to f16, the run's file.
+    let (wide, narrow) = (
+        dir.path().join("f32.safetensors"),
+        dir.path().join("f16.safetensors"),
+    );
+    let ck = s(&first.join("iter-000002.bpk")).to_string();
+    run_ok(&["export", "--checkpoint", &ck, "--out", s(&wide)]);
+    assert_eq!(dtypes(&wide), ["F32"]);
+    let (a, b) = (
+        tensor_bytes(&wide).len(),
+        tensor_bytes(&export.join("agent.safetensors")).len(),
+    );
+    assert_eq!(a, 2 * b);
+    let wide_arg = s(&wide).to_string();
+    run_ok(&[
+        "export",
+        "--checkpoint",
+        &wide_arg,
+        "--precision",
+        "f16",
+        "--out",
+        s(&narrow),
+    ]);
+    assert!(tensor_bytes(&narrow) == tensor_bytes(&export.join("agent.safetensors")));
+    // Widened back, the f16 export holds the same values in f32.
+    let back = dir.path().join("back.safetensors");
+    let narrow_arg = s(&narrow).to_string();
+    run_ok(&["export", "--checkpoint", &narrow_arg, "--out", s(&back)]);
+    assert_eq!(dtypes(&back), ["F32"]);
+    fails(
+        &[
+            "export",
+            "--checkpoint",
+            &narrow_arg,
+            "--precision",
+            "f8",
+            "--out",
+            s(&back),
+        ],
+        &["f8", "f16"],
+    );
+    let keep = move_export(&first, dir.path());
+    let second = dir.path().join("second");
+    train_from_export(&cfg, &second, &keep, &[]);
+    let state = json(&std::fs::read_to_string(second.join("state.json")).unwrap());
+    assert_eq!(state["iter"], 4);
+    assert_eq!(dtypes(&second.join("export/agent.safetensors")), ["F16"]);
+}
+
 /// `scripts/long_run.sh` trains in legs and keeps each leg's export; run again, it finds the
 /// schedule done.
 #[test]

@@ -2,8 +2,10 @@
 
 use anyhow::{anyhow, Context, Result};
 use burn::module::Module;
+use burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
-use me_model::io::LanguageKept;
+use me_model::io::{ExportOptions, LanguageKept, Precision};
+use me_model::{Agent, AgentConfig};
 use me_train::config::{RunConfig, WorldKind};
 use me_train::log::IterationLog;
 use me_train::setup::Setup;
@@ -65,7 +67,9 @@ pub struct TrainArgs {
 
 #[derive(clap::Args, Debug)]
 pub struct ExportArgs {
-    /// A run's `.bpk` checkpoint; its folder's agent.json gives the architecture.
+    /// A run's `.bpk` checkpoint (its folder's agent.json gives the architecture), or an
+    /// export (`.safetensors`) to write again, e.g. in another `--precision`: it keeps the
+    /// language tensors it has.
     #[arg(long, value_name = "FILE")]
     pub checkpoint: PathBuf,
     /// Output `.safetensors` (PyTorch conventions, config JSON in the metadata).
@@ -76,6 +80,10 @@ pub struct ExportArgs {
     /// `model.pretrained` folder. A MiniLM agent shrinks from ~95 MB to a few MB.
     #[arg(long)]
     pub without_language: bool,
+    /// The float type of the weights: `f32`, or `f16` for half the size (each weight rounded
+    /// to 11 significant bits; loading widens it back to f32).
+    #[arg(long, value_name = "f32|f16", default_value = "f32")]
+    pub precision: Precision,
 }
 
 /// The data directory of a `data.world = "dir"` config: the flag, else METAEXPLORE_DATA, else
@@ -195,6 +203,56 @@ pub fn train_cmd(a: TrainArgs) -> Result<ExitCode> {
 }
 
 pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {
+    let device = me_model::DeviceKind::Ndarray.device(false);
+    let is_export = a.checkpoint.extension().is_some_and(|e| e == "safetensors");
+    let (agent, config, language) = if is_export {
+        export_source(&a, &device)?
+    } else {
+        checkpoint_source(&a, &device)?
+    };
+    let options = ExportOptions {
+        language,
+        precision: a.precision,
+    };
+    let tmp = a.out.with_extension("partial.safetensors");
+    me_model::io::save_safetensors_with(&agent, &config, &tmp, options)?;
+    std::fs::rename(&tmp, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
+    let written = me_model::io::parameter_count(&agent) - agent.lang.num_params()
+        + language.parameters(&agent);
+    eprintln!(
+        "exported {written} parameters ({}) to {}",
+        a.precision.name(),
+        a.out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// An export read back: the language tensors it holds are the ones it keeps (a frozen
+/// encoder it left out is never loaded, so it cannot be written either).
+fn export_source(a: &ExportArgs, device: &Device) -> Result<(Agent, AgentConfig, LanguageKept)> {
+    let config = me_model::io::read_config(&a.checkpoint)?;
+    let mut agent = config.init(device);
+    me_model::io::load_weights(&mut agent, &a.checkpoint)?;
+    let language = if me_model::io::has_language(&a.checkpoint)? {
+        LanguageKept::All
+    } else {
+        LanguageKept::Top(me_model::io::language_top_layers(&a.checkpoint)?)
+    };
+    if a.without_language && language == LanguageKept::All {
+        return Err(anyhow!(
+            "--without-language: {} holds its whole language encoder; export it from the run's .bpk checkpoint, whose config says whether the encoder was kept frozen",
+            a.checkpoint.display()
+        ));
+    }
+    Ok((agent, config, language))
+}
+
+/// A run's `.bpk` checkpoint with its folder's architecture; `--without-language` leaves a
+/// frozen pretrained encoder out.
+fn checkpoint_source(
+    a: &ExportArgs,
+    device: &Device,
+) -> Result<(Agent, AgentConfig, LanguageKept)> {
     let dir = a.checkpoint.parent().unwrap_or(Path::new("."));
     let run = me_train::checkpoint::RunDir {
         root: dir.to_path_buf(),
@@ -215,14 +273,7 @@ pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {
             ));
         }
     }
-    let device = me_model::DeviceKind::Ndarray.device(false);
-    let mut agent = config.init(&device);
+    let mut agent = config.init(device);
     me_model::io::load_checkpoint(&mut agent, &a.checkpoint)?;
-    let tmp = a.out.with_extension("partial.safetensors");
-    me_model::io::save_safetensors_with(&agent, &config, &tmp, language)?;
-    std::fs::rename(&tmp, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
-    let written = me_model::io::parameter_count(&agent) - agent.lang.num_params()
-        + language.parameters(&agent);
-    eprintln!("exported {written} parameters to {}", a.out.display());
-    Ok(ExitCode::SUCCESS)
+    Ok((agent, config, language))
 }

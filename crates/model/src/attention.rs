@@ -60,7 +60,7 @@ pub fn key_mask_bias(mask: Tensor<2, Bool>) -> Tensor<4> {
 }
 
 /// Keys and values of a context, in head layout `[B, h, M, D / h]`: computed once for words
-/// that stay fixed over an episode ([`crate::agent::LanguageCache`]) and reused at every step.
+/// that stay fixed over an episode ([`crate::LanguageCache`]) and reused at every step.
 #[derive(Clone, Debug)]
 pub struct KeyValues {
     pub keys: Tensor<4>,

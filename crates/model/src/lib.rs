@@ -25,6 +25,7 @@ pub mod fixtures;
 pub mod heads;
 pub mod io;
 pub mod lang;
+pub mod language_cache;
 pub mod layer;
 pub mod local;
 pub mod node;
@@ -32,6 +33,7 @@ pub mod pano;
 pub mod speaker;
 pub mod tokenizer;
 
-pub use agent::{Agent, AgentConfig, LanguageCache, MapInput, StepInput, StepOutput};
+pub use agent::{Agent, AgentConfig, MapInput, StepInput, StepOutput};
 pub use device::DeviceKind;
 pub use error::{ModelError, Result};
+pub use language_cache::LanguageCache;

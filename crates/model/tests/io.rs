@@ -396,3 +396,80 @@ fn an_export_whose_language_layers_disagree_with_its_metadata_is_refused() {
         load_weights(&mut c.init(&dev), p).unwrap();
     }
 }
+
+#[test]
+fn an_f16_export_is_half_the_size_and_loads_as_the_weights_rounded_to_f16() {
+    use me_model::io::{
+        read_metadata, save_safetensors_with, ExportOptions, LanguageKept, Precision,
+    };
+    let dev = device();
+    let c = config();
+    let agent = c.init(&dev);
+    let dir = tempfile::tempdir().unwrap();
+    let (full, half, again) = (
+        dir.path().join("f32.safetensors"),
+        dir.path().join("f16.safetensors"),
+        dir.path().join("again.safetensors"),
+    );
+    let f16 = ExportOptions {
+        language: LanguageKept::All,
+        precision: Precision::F16,
+    };
+    save_safetensors(&agent, &c, &full).unwrap();
+    save_safetensors_with(&agent, &c, &half, f16).unwrap();
+    let size = |p: &Path| std::fs::metadata(p).unwrap().len() as f64;
+    let ratio = size(&half) / size(&full);
+    assert!((0.45..0.55).contains(&ratio), "f16 / f32 size {ratio:.3}");
+    assert_eq!(
+        read_metadata(&half)
+            .unwrap()
+            .get("precision")
+            .map(String::as_str),
+        Some("f16")
+    );
+    assert!(!read_metadata(&full).unwrap().contains_key("precision"));
+    let bytes = std::fs::read(&half).unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    for (name, t) in st.tensors() {
+        assert_eq!(t.dtype(), safetensors::Dtype::F16, "{name}");
+    }
+    // Loaded, every weight is the f32 weight rounded to the nearest f16, widened back.
+    let (back, _) = load_safetensors(&half, &dev).unwrap();
+    let ffn = |a: &me_model::Agent| -> Vec<f32> {
+        a.cross[0]
+            .ffn_out
+            .weight
+            .val()
+            .into_data()
+            .try_to_vec()
+            .unwrap()
+    };
+    let rounded: Vec<f32> = ffn(&agent)
+        .iter()
+        .map(|&w| burn::tensor::f16::from_f32(w).to_f32())
+        .collect();
+    assert_eq!(ffn(&back), rounded);
+    assert_ne!(ffn(&back), ffn(&agent), "f16 rounds some weight");
+    // ... so its decisions are the f32 agent's within rounding.
+    let (a, b) = (logits(&agent, &c, &dev), logits(&back, &c, &dev));
+    let worst = a
+        .iter()
+        .zip(&b)
+        .filter(|(x, _)| x.is_finite())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-2, "logits differ by {worst}");
+    // A loaded f16 export written again in f16 holds the same tensors, bit for bit (the
+    // header's metadata order may differ).
+    save_safetensors_with(&back, &c, &again, f16).unwrap();
+    let bytes_again = std::fs::read(&again).unwrap();
+    let st_again = safetensors::SafeTensors::deserialize(&bytes_again).unwrap();
+    assert_eq!(st_again.len(), st.len());
+    for (name, t) in st.tensors() {
+        let u = st_again.tensor(&name).unwrap();
+        assert!(
+            u.shape() == t.shape() && u.data() == t.data(),
+            "{name} differs"
+        );
+    }
+}

@@ -8,7 +8,7 @@ use crate::error::{io_err, Result, TrainError};
 use burn::optim::ModuleOptimizer;
 use me_env::io::write_atomic;
 use me_model::io::{
-    checkpoint_bytes, load_checkpoint, load_weights, save_safetensors_with, LanguageKept,
+    checkpoint_bytes, load_checkpoint, load_weights, save_safetensors_with, ExportOptions,
 };
 use me_model::{Agent, AgentConfig};
 use serde::{Deserialize, Serialize};
@@ -156,7 +156,7 @@ impl RunDir {
     }
 
     /// Writes `export/`, the part of the run worth committing: the weights as safetensors
-    /// (with the language tensors `language` keeps), `progress.json` (the
+    /// (with the language tensors and in the precision of `options`), `progress.json` (the
     /// state), `metrics.jsonl`, `run-config.toml`, with `train.ema_decay` the weight
     /// average as `ema.safetensors`, and `best.safetensors`, the weights `best.bpk` holds:
     /// `weights.best` is `Some` when this checkpoint set a new best, and an older best's file
@@ -167,7 +167,7 @@ impl RunDir {
         weights: ExportWeights<'_>,
         config: &AgentConfig,
         state: &RunState,
-        language: LanguageKept,
+        options: ExportOptions,
     ) -> Result<()> {
         let dir = self.path("export");
         std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
@@ -178,7 +178,7 @@ impl RunDir {
         ];
         for (agent, name) in files {
             if let Some(agent) = agent {
-                save_safetensors_with(agent, config, &dir.join(name), language)?;
+                save_safetensors_with(agent, config, &dir.join(name), options)?;
             }
         }
         // A run adopted from an export, or one from before the best travelled (`--resume`):
@@ -187,7 +187,7 @@ impl RunDir {
         if weights.best.is_none() && !best_export.exists() && best_bpk.exists() {
             let mut best = weights.latest.clone();
             load_checkpoint(&mut best, &best_bpk)?;
-            save_safetensors_with(&best, config, &best_export, language)?;
+            save_safetensors_with(&best, config, &best_export, options)?;
         }
         for (from, to) in [
             ("metrics.jsonl", "metrics.jsonl"),

@@ -28,7 +28,7 @@ use burn::optim::{AdamWConfig, ModuleOptimizer};
 use burn::prelude::Device;
 use me_env::baselines::id_hash;
 use me_env::Episode;
-use me_model::io::LanguageKept;
+use me_model::io::{ExportOptions, LanguageKept};
 use me_model::Agent;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -136,6 +136,15 @@ pub enum Start {
     /// An export folder of the run ([`RunDir::save_export`], e.g. committed from another
     /// machine): its weights, log and progress, with a fresh optimiser (`--resume-from`).
     FromExport(PathBuf),
+}
+
+/// What a run's exports hold: the language tensors of [`exported_language`], in
+/// `train.export_precision`.
+pub fn export_options(c: &RunConfig) -> ExportOptions {
+    ExportOptions {
+        language: exported_language(c),
+        precision: c.train.export_precision,
+    }
 }
 
 /// The language tensors a run's exports keep: a frozen pretrained MiniLM is the published
@@ -378,7 +387,7 @@ pub fn train(
                 // Only a validation at `done` sets the best to `done`.
                 best: (state.best_iter == Some(done)).then_some(judged),
             };
-            run.save_export(weights, &setup.agent, &state, exported_language(c))?;
+            run.save_export(weights, &setup.agent, &state, export_options(c))?;
         }
         if stops {
             break;

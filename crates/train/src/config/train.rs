@@ -4,6 +4,7 @@
 use crate::exploit::ExploitPolicy;
 use crate::rl::RewardKind;
 use crate::walk::StopRule;
+use me_model::io::Precision;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -115,6 +116,10 @@ pub struct TrainConfig {
     pub init: Option<PathBuf>,
     /// Checkpoint (and evaluate the val splits) every this many iterations.
     pub checkpoint_every: usize,
+    /// The float type of the run's `export/` weights: `"f32"` (default) or `"f16"`, half the
+    /// size, for a larger agent whose export must stay small enough to commit. Training,
+    /// checkpoints and validation stay f32; `--resume-from` widens an f16 export back.
+    pub export_precision: Precision,
     /// Episodes per val split evaluated during training (0 = all; `eval` always runs all).
     pub eval_episodes: usize,
     pub eval_batch: usize,
@@ -191,6 +196,7 @@ impl Default for TrainConfig {
             ema_validate_raw: true,
             init: None,
             checkpoint_every: 200,
+            export_precision: Precision::F32,
             eval_episodes: 0,
             eval_batch: 16,
             select_split: "val_unseen".into(),

@@ -8,10 +8,18 @@ use crate::error::{ModelError, Result};
 use burn::module::Module;
 use burn::prelude::*;
 use burn::store::{
-    ApplyResult, BurnToPyTorchAdapter, BurnpackStore, ModuleSnapshot, ModuleStore, PathFilter,
-    PyTorchToBurnAdapter, SafetensorsStore,
+    ApplyResult, BurnToPyTorchAdapter, BurnpackStore, FloatCastAdapter, ModuleAdapter,
+    ModuleSnapshot, ModuleStore, PathFilter, PyTorchToBurnAdapter, SafetensorsStore,
 };
+use burn::tensor::DType;
 use std::path::Path;
+
+mod contents;
+use contents::{check_language_layers, holds_language, is_language, top_layers_of};
+pub use contents::{
+    has_language, language_top_layers, ExportOptions, LanguageKept, Precision, LANGUAGE_TOP_LAYERS,
+    PRECISION, WITHOUT_LANGUAGE,
+};
 
 /// `format` metadata of an exported agent.
 pub const FORMAT: &str = "meta-explore-agent/1";
@@ -86,90 +94,23 @@ where
     Ok(r)
 }
 
-/// Metadata key of an export without the language encoder's tensors (`"true"`): a frozen
-/// pretrained encoder (MiniLM) is the published file itself, so the export need not repeat it.
-pub const WITHOUT_LANGUAGE: &str = "without_language";
-
-/// Metadata key of an export [`WITHOUT_LANGUAGE`] that still holds the encoder's top layers,
-/// trained on the frozen rest (their number).
-pub const LANGUAGE_TOP_LAYERS: &str = "language_top_layers";
-
-/// The language encoder's tensors an export keeps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LanguageKept {
-    /// All of them: the file is the whole agent.
-    All,
-    /// Only its top `n` layers (0: none), the ones trained on a frozen pretrained encoder
-    /// that the loader reads first ([`WITHOUT_LANGUAGE`]).
-    Top(usize),
-}
-
-impl LanguageKept {
-    /// The indices of `agent`'s encoder layers kept (with `All`, also its embeddings).
-    fn layers(self, agent: &Agent) -> std::ops::Range<usize> {
-        match self {
-            LanguageKept::All => 0..agent.lang.layers.len(),
-            LanguageKept::Top(top) => agent.lang.top_range(top),
-        }
-    }
-
-    /// How many of `agent`'s language encoder weights an export keeps.
-    pub fn parameters(self, agent: &Agent) -> usize {
-        match self {
-            LanguageKept::All => agent.lang.num_params(),
-            LanguageKept::Top(_) => agent.lang.layers[self.layers(agent)]
-                .iter()
-                .map(|l| l.num_params())
-                .sum(),
-        }
-    }
-}
-
 /// Writes the agent's weights and config; atomic (temporary file, then rename).
 pub fn save_safetensors(agent: &Agent, config: &AgentConfig, path: &Path) -> Result<()> {
-    save_safetensors_with(agent, config, path, LanguageKept::All)
+    save_safetensors_with(agent, config, path, ExportOptions::ALL)
 }
 
-/// How many of the language encoder's top layers an export without it still holds, trained
-/// ([`LANGUAGE_TOP_LAYERS`]; 0 when none, or when it holds the whole encoder).
-pub fn language_top_layers(path: &Path) -> Result<usize> {
-    top_layers_of(path, &read_metadata(path)?)
-}
-
-/// [`language_top_layers`] from the metadata of `path`, already read.
-fn top_layers_of(path: &Path, meta: &std::collections::HashMap<String, String>) -> Result<usize> {
-    match meta.get(LANGUAGE_TOP_LAYERS) {
-        None => Ok(0),
-        Some(n) => n.parse().map_err(|_| {
-            ModelError::Invalid(format!(
-                "{}: metadata `{LANGUAGE_TOP_LAYERS}` = {n:?} is not a layer count",
-                path.display()
-            ))
-        }),
-    }
-}
-
-/// Whether an export holds the language encoder (see [`WITHOUT_LANGUAGE`]).
-pub fn has_language(path: &Path) -> Result<bool> {
-    Ok(holds_language(&read_metadata(path)?))
-}
-
-/// [`has_language`] from an export's metadata.
-fn holds_language(meta: &std::collections::HashMap<String, String>) -> bool {
-    meta.get(WITHOUT_LANGUAGE).map(String::as_str) != Some("true")
-}
-
-fn is_language(path: &str) -> bool {
-    path.starts_with("lang.")
-}
-
-/// [`save_safetensors`], with the `lang.*` tensors that `language` keeps.
+/// [`save_safetensors`], with the `lang.*` tensors that `options.language` keeps, stored in
+/// `options.precision`.
 pub fn save_safetensors_with(
     agent: &Agent,
     config: &AgentConfig,
     path: &Path,
-    language: LanguageKept,
+    options: impl Into<ExportOptions>,
 ) -> Result<()> {
+    let ExportOptions {
+        language,
+        precision,
+    } = options.into();
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -185,9 +126,12 @@ pub fn save_safetensors_with(
     let config_json =
         serde_json::to_string(config).map_err(|e| ModelError::Invalid(format!("config: {e}")))?;
     let mut store = SafetensorsStore::from_file(&tmp)
-        .with_to_adapter(BurnToPyTorchAdapter)
+        .with_to_adapter(BurnToPyTorchAdapter.chain(FloatCastAdapter::to(precision.dtype())))
         .metadata("format", FORMAT)
         .metadata("config", config_json);
+    if precision != Precision::F32 {
+        store = store.metadata(PRECISION, precision.name());
+    }
     if language != LanguageKept::All {
         let mut keep = PathFilter::new().with_predicate(|p, _| !is_language(p));
         let kept: Vec<String> = language.layers(agent).map(|i| i.to_string()).collect();
@@ -293,8 +237,9 @@ fn load_exported(agent: &mut Agent, path: &Path, new_heads: bool) -> Result<()> 
         (true, true) => is_new_head,
         (false, true) => |p| is_language(p) || is_new_head(p),
     };
+    // An f16 export widens to the f32 the agent computes in; an f32 one passes through.
     let mut store = SafetensorsStore::from_file(path)
-        .with_from_adapter(PyTorchToBurnAdapter)
+        .with_from_adapter(PyTorchToBurnAdapter.chain(FloatCastAdapter::to(DType::F32)))
         .allow_partial(true)
         .validate(true);
     let r = apply_store(agent, path, &mut store, |_| false, absent)?;
@@ -303,48 +248,6 @@ fn load_exported(agent: &mut Agent, path: &Path, new_heads: bool) -> Result<()> 
     }
     let top = top_layers_of(path, &meta)?;
     check_language_layers(path, &r, top, agent.lang.top_range(top))
-}
-
-/// An export without the language encoder must hold exactly the encoder's top `top` layers
-/// its metadata names ([`LANGUAGE_TOP_LAYERS`]), `kept` by index: a file whose tensors and
-/// metadata disagree (edited by hand, or cut short) would otherwise load with the pretrained
-/// layers in place of trained ones, or trained ones the metadata does not own up to.
-fn check_language_layers(
-    path: &Path,
-    r: &ApplyResult,
-    top: usize,
-    kept: std::ops::Range<usize>,
-) -> Result<()> {
-    let layer = |name: &str| -> Option<usize> {
-        name.strip_prefix("lang.layers.")?
-            .split('.')
-            .next()?
-            .parse()
-            .ok()
-    };
-    let owned = |name: &str| layer(name).is_some_and(|i| kept.contains(&i));
-    let mut problems: Vec<String> = r
-        .missing
-        .iter()
-        .filter(|(name, _)| owned(name))
-        .map(|(name, _)| format!("  missing tensor {name}"))
-        .collect();
-    problems.extend(
-        r.applied
-            .iter()
-            .filter(|name| is_language(name) && !owned(name))
-            .map(|name| format!("  unexpected tensor {name}")),
-    );
-    if problems.is_empty() {
-        return Ok(());
-    }
-    Err(ModelError::Weights {
-        file: path.display().to_string(),
-        problems: format!(
-            "  metadata `{LANGUAGE_TOP_LAYERS}` = {top}: the file must hold the language encoder's top {top} layers ({kept:?}) and no other language tensor\n{}",
-            problems.join("\n")
-        ),
-    })
 }
 
 /// Builds the agent its file describes and loads its weights.
