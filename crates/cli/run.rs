@@ -6,10 +6,11 @@ use burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use me_model::io::{ExportOptions, LanguageKept, Precision};
 use me_model::{Agent, AgentConfig};
+use me_train::checkpoint::exported_language;
 use me_train::config::{RunConfig, WorldKind};
 use me_train::log::IterationLog;
 use me_train::setup::Setup;
-use me_train::trainer::{exported_language, train, Start, Stop, TrainHooks};
+use me_train::trainer::{train, Start, Stop, TrainHooks};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 

@@ -4,11 +4,13 @@
 //! (which names the latest checkpoint) is replaced last: a run killed at any moment leaves
 //! the previous checkpoint loadable.
 
+use crate::config::{ModelSize, RunConfig};
 use crate::error::{io_err, Result, TrainError};
 use burn::optim::ModuleOptimizer;
 use me_env::io::write_atomic;
 use me_model::io::{
     checkpoint_bytes, load_checkpoint, load_weights, save_safetensors_with, ExportOptions,
+    LanguageKept,
 };
 use me_model::{Agent, AgentConfig};
 use serde::{Deserialize, Serialize};
@@ -51,6 +53,26 @@ impl RunState {
 pub const EMA_EXPORT: &str = "ema.safetensors";
 /// The best weights' file in an export folder (`best.bpk` as safetensors).
 pub const BEST_EXPORT: &str = "best.safetensors";
+
+/// What a run's exports hold: the language tensors of [`exported_language`], in
+/// `train.export_precision`.
+pub fn export_options(c: &RunConfig) -> ExportOptions {
+    ExportOptions {
+        language: exported_language(c),
+        precision: c.train.export_precision,
+    }
+}
+
+/// The language tensors a run's exports keep: a frozen pretrained MiniLM is the published
+/// file itself, which `eval` loads in its place, so only its top layers that learn
+/// (`model.tune_language_layers`) are the run's own.
+pub fn exported_language(c: &RunConfig) -> LanguageKept {
+    if c.model.freeze_language && c.model.size == ModelSize::Minilm {
+        LanguageKept::Top(c.model.tune_language_layers)
+    } else {
+        LanguageKept::All
+    }
+}
 
 /// The weights [`RunDir::save_export`] writes: the latest, the average (with
 /// `train.ema_decay`) and, when this checkpoint set a new best, the best.

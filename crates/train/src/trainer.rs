@@ -12,8 +12,7 @@
 //! masks, from seeds derived from (`seed`, `i`, worker) only, so a resumed run repeats an
 //! uninterrupted one with the same `train.workers`.
 
-use crate::checkpoint::{append, truncate_log, ExportWeights, RunDir, RunState};
-use crate::config::{ModelSize, RunConfig};
+use crate::checkpoint::{append, export_options, truncate_log, ExportWeights, RunDir, RunState};
 use crate::ema::Ema;
 use crate::error::{Result, TrainError};
 use crate::evaluate::eval_subset;
@@ -28,7 +27,6 @@ use burn::optim::{AdamWConfig, ModuleOptimizer};
 use burn::prelude::Device;
 use me_env::baselines::id_hash;
 use me_env::Episode;
-use me_model::io::{ExportOptions, LanguageKept};
 use me_model::Agent;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -136,26 +134,6 @@ pub enum Start {
     /// An export folder of the run ([`RunDir::save_export`], e.g. committed from another
     /// machine): its weights, log and progress, with a fresh optimiser (`--resume-from`).
     FromExport(PathBuf),
-}
-
-/// What a run's exports hold: the language tensors of [`exported_language`], in
-/// `train.export_precision`.
-pub fn export_options(c: &RunConfig) -> ExportOptions {
-    ExportOptions {
-        language: exported_language(c),
-        precision: c.train.export_precision,
-    }
-}
-
-/// The language tensors a run's exports keep: a frozen pretrained MiniLM is the published
-/// file itself, which `eval` loads in its place, so only its top layers that learn
-/// (`model.tune_language_layers`) are the run's own.
-pub fn exported_language(c: &RunConfig) -> LanguageKept {
-    if c.model.freeze_language && c.model.size == ModelSize::Minilm {
-        LanguageKept::Top(c.model.tune_language_layers)
-    } else {
-        LanguageKept::All
-    }
 }
 
 /// The run folder's state at the start: a fresh folder gets the config (without the
