@@ -310,13 +310,29 @@ fi
 python3 scripts/filter_augmented.py checkpoints/speaker_r2r2/aug_k3.json.gz \
     "$F/aug_k3_2/aug_k3.spectral.scores.jsonl" "$F/followed2.json.gz" --min-ndtw 0.5
 
-# The two fine-tunes on the fixed speaker's paths, best by val_seen, checked on val_unseen
-# (docs/RESULTS.md "The speaker's mask").
-for bt in bt2 btf2; do
-    "$BIN" eval --config "checkpoints/experiments/r2r_match_envdrop_$bt/run-config.toml" --data-dir "$DATA" \
-        --checkpoint "checkpoints/experiments/r2r_match_envdrop_$bt/best.safetensors" \
+# The two fine-tunes on the fixed speaker's paths and the two fine-scale runs (their weights
+# f16 exports), best by val_seen, checked on val_unseen (docs/RESULTS.md "The speaker's mask",
+# "The fine-scale branch"); then what f16 costs the published agent ("Exports in f16").
+for run in r2r_match_envdrop_bt2 r2r_match_envdrop_btf2 r2r_match_local r2r_match_local5; do
+    "$BIN" eval --config "checkpoints/experiments/$run/run-config.toml" --data-dir "$DATA" \
+        --checkpoint "checkpoints/experiments/$run/best.safetensors" \
         --split val_seen,val_unseen --exploit spectral --explore-gate 0.1 --stop-threshold 0.2 \
-        --out "$OUT/gate/r2r_match_envdrop_$bt.0.2"
+        --out "$OUT/gate/$run.0.2"
+done
+L2=checkpoints/published/r2r_match_envdrop_long2
+mkdir -p "$OUT/f16"
+"$BIN" export --checkpoint "$L2/agent.safetensors" --precision f16 --out "$OUT/f16/long2.safetensors"
+"$BIN" eval --config "$L2/run-config.toml" --data-dir "$DATA" --checkpoint "$OUT/f16/long2.safetensors" \
+    --split val_seen,val_unseen --exploit spectral --explore-gate 0.1 --stop-threshold 0.2 \
+    --out "$OUT/f16/long2.0.2"
+
+# The deeper agent from scratch at its last stop against the chain's agents at the nearest
+# update counts, val_seen only (docs/RESULTS.md "DUET's depths from scratch").
+for a in experiments/r2r_match_deep:best published/r2r_match:agent published/r2r_match_long:agent; do
+    dir=checkpoints/${a%%:*}
+    "$BIN" eval --config "$dir/run-config.toml" --data-dir "$DATA" --checkpoint "$dir/${a##*:}.safetensors" \
+        --split val_seen --exploit spectral --explore-gate 0.1 --stop-threshold 0.2 --stop-rule best_stop \
+        --out "$OUT/deep/$(basename "$dir")"
 done
 
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
