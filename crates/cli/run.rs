@@ -234,11 +234,7 @@ fn export_source(a: &ExportArgs, device: &Device) -> Result<(Agent, AgentConfig,
     let config = me_model::io::read_config(&a.checkpoint)?;
     let mut agent = config.init(device);
     me_model::io::load_weights(&mut agent, &a.checkpoint)?;
-    let language = if me_model::io::has_language(&a.checkpoint)? {
-        LanguageKept::All
-    } else {
-        LanguageKept::Top(me_model::io::language_top_layers(&a.checkpoint)?)
-    };
+    let language = me_model::io::language_kept(&a.checkpoint)?;
     if a.without_language && language == LanguageKept::All {
         return Err(anyhow!(
             "--without-language: {} holds its whole language encoder; export it from the run's .bpk checkpoint, whose config says whether the encoder was kept frozen",

@@ -135,6 +135,17 @@ pub(super) fn top_layers_of(path: &Path, meta: &HashMap<String, String>) -> Resu
     }
 }
 
+/// The language tensors an export holds, as its metadata says ([`WITHOUT_LANGUAGE`],
+/// [`LANGUAGE_TOP_LAYERS`]): what writing it again keeps.
+pub fn language_kept(path: &Path) -> Result<LanguageKept> {
+    let meta = read_metadata(path)?;
+    Ok(if holds_language(&meta) {
+        LanguageKept::All
+    } else {
+        LanguageKept::Top(top_layers_of(path, &meta)?)
+    })
+}
+
 /// Whether an export holds the language encoder (see [`WITHOUT_LANGUAGE`]).
 pub fn has_language(path: &Path) -> Result<bool> {
     Ok(holds_language(&read_metadata(path)?))

@@ -17,8 +17,8 @@ use std::path::Path;
 mod contents;
 use contents::{check_language_layers, holds_language, is_language, top_layers_of};
 pub use contents::{
-    has_language, language_top_layers, ExportOptions, LanguageKept, Precision, LANGUAGE_TOP_LAYERS,
-    PRECISION, WITHOUT_LANGUAGE,
+    has_language, language_kept, language_top_layers, ExportOptions, LanguageKept, Precision,
+    LANGUAGE_TOP_LAYERS, PRECISION, WITHOUT_LANGUAGE,
 };
 
 /// `format` metadata of an exported agent.
