@@ -17,7 +17,8 @@
 #       checkpoints/experiments/r2r_long > r2r_long.log 2>&1 &
 #
 # The data folder comes from METAEXPLORE_DATA (or DATA_DIR); the binary from BIN (default:
-# target/release/meta-explore, built when missing).
+# target/release/meta-explore, built when missing). A log grown past GZIP_LOG bytes (4 MB) is
+# kept as KEEP/metrics.jsonl.gz.
 set -eu
 [ $# -ge 3 ] || { sed -n '2,20p' "$0"; exit 2; }
 CONFIG=$1 RUN=$2 KEEP=$3 LEG=${4:-500}
@@ -44,6 +45,13 @@ while :; do
     "$BIN" train --config "$CONFIG" --out "$RUN" $DATA_ARGS $START --stop-after "$next"
     mkdir -p "$KEEP"
     cp "$RUN"/export/* "$KEEP"/
+    # A log past GZIP_LOG bytes (default 4 MB) is kept gzipped, to stay small enough to commit;
+    # train --resume-from reads metrics.jsonl or metrics.jsonl.gz.
+    if [ "$(wc -c < "$KEEP/metrics.jsonl")" -gt "${GZIP_LOG:-4000000}" ]; then
+        gzip -9 -n -f "$KEEP/metrics.jsonl"
+    else
+        rm -f "$KEEP/metrics.jsonl.gz"
+    fi
     if [ "${COMMIT:-0}" = 1 ]; then
         git add "$KEEP" && git commit -q -m "long run $RUN: iteration $(iter_of "$KEEP/progress.json")" -- "$KEEP" || true
     fi

@@ -326,14 +326,30 @@ mkdir -p "$OUT/f16"
     --split val_seen,val_unseen --exploit spectral --explore-gate 0.1 --stop-threshold 0.2 \
     --out "$OUT/f16/long2.0.2"
 
-# The deeper agent from scratch at its last stop against the chain's agents at the nearest
-# update counts, val_seen only (docs/RESULTS.md "DUET's depths from scratch").
-for a in experiments/r2r_match_deep:best published/r2r_match:agent published/r2r_match_long:agent; do
+# The deeper agent from scratch against the chain's agents at the nearest update counts, val_seen
+# (docs/RESULTS.md "DUET's depths from scratch"); its selected and its last average on both
+# splits, the stop threshold on val_seen, the fit of 1,000 train episodes, and every policy.
+for a in published/r2r_match:agent published/r2r_match_long:agent; do
     dir=checkpoints/${a%%:*}
     "$BIN" eval --config "$dir/run-config.toml" --data-dir "$DATA" --checkpoint "$dir/${a##*:}.safetensors" \
         --split val_seen --exploit spectral --explore-gate 0.1 --stop-threshold 0.2 --stop-rule best_stop \
         --out "$OUT/deep/$(basename "$dir")"
 done
+D=checkpoints/published/r2r_match_deep
+DEEP=(--config "$D/run-config.toml" --data-dir "$DATA" --exploit spectral --explore-gate 0.1 --stop-rule best_stop)
+for w in "$D/agent.safetensors" checkpoints/experiments/r2r_match_deep/ema.safetensors; do
+    "$BIN" eval "${DEEP[@]}" --checkpoint "$w" --split val_seen,val_unseen --stop-threshold 0.2 \
+        --out "$OUT/deep/$(basename "$w" .safetensors)"
+done
+for t in 0.1 0.3; do
+    "$BIN" eval "${DEEP[@]}" --checkpoint "$D/agent.safetensors" --split val_seen --stop-threshold "$t" \
+        --out "$OUT/deep/threshold$t"
+done
+"$BIN" eval "${DEEP[@]}" --checkpoint "$D/agent.safetensors" --split train,val_seen --limit 1000 \
+    --stop-threshold 0.2 --out "$OUT/deep/train"
+"$BIN" eval --config "$D/run-config.toml" --data-dir "$DATA" --checkpoint "$D/agent.safetensors" \
+    --split val_seen,val_unseen --exploit all --explore-gate 0.1 --stop-threshold 0.2 \
+    --out "$OUT/summary/r2r_match_deep.gate0.1"
 
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").

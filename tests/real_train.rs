@@ -308,6 +308,25 @@ fn the_published_r2r_match_envdrop_long2_checkpoint_reproduces_its_numbers() {
     );
 }
 
+/// `configs/r2r_match_deep.toml` from scratch, 16,000 iterations in one schedule (docs/RESULTS.md,
+/// "DUET's depths from scratch"): its best average (14,000, by the run's val_seen selection),
+/// an f16 export, with the gate and threshold of the published chain.
+#[test]
+fn the_published_r2r_match_deep_checkpoint_reproduces_its_numbers() {
+    published_reproduces_with(
+        "checkpoints/published/r2r_match_deep/run-config.toml",
+        "checkpoints/published/r2r_match_deep/agent.safetensors",
+        48,
+        &["--stop-threshold", "0.2", "--explore-gate", "0.1"],
+        &[
+            ("sr", 52.083333333333336),
+            ("spl", 46.058315168889),
+            ("ndtw", 52.87905433274691),
+            ("tl", 13.385879283426389),
+        ],
+    );
+}
+
 #[test]
 fn the_published_reverie_match_checkpoint_reproduces_its_numbers() {
     published_reproduces(

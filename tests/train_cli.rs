@@ -479,6 +479,41 @@ fn a_run_continues_from_its_export_on_another_machine() {
     );
 }
 
+/// A long run's log may be committed gzipped (`metrics.jsonl.gz`): the run continues from
+/// such an export as from a plain one, and a corrupt one is named.
+#[test]
+fn a_run_continues_from_an_export_with_its_log_gzipped() {
+    let dir = tempfile::tempdir().unwrap();
+    let (cfg, first) = first_leg(dir.path(), "");
+    let keep = move_export(&first, dir.path());
+    let log = keep.join("metrics.jsonl");
+    let gz = keep.join("metrics.jsonl.gz");
+    std::fs::write(&gz, me_env::io::gzip(&std::fs::read(&log).unwrap())).unwrap();
+    std::fs::remove_file(&log).unwrap();
+    let second = dir.path().join("second");
+    train_from_export(&cfg, &second, &keep, &[]);
+    let iters: Vec<u64> = log_without_time(&second)
+        .iter()
+        .filter(|v| v.get("phase").is_some())
+        .map(|v| v["iter"].as_u64().unwrap())
+        .collect();
+    assert_eq!(iters, [1, 2, 3, 4], "the log carries on");
+    std::fs::write(&gz, b"not gzip").unwrap();
+    let keep_arg = s(&keep).to_string();
+    fails(
+        &[
+            "train",
+            "--config",
+            &cfg,
+            "--out",
+            s(&dir.path().join("third")),
+            "--resume-from",
+            &keep_arg,
+        ],
+        &["metrics.jsonl.gz"],
+    );
+}
+
 /// The run's best weights travel with its export: on the other machine `best.bpk` is the
 /// best the run chose before the move (the weight average, with averaging on), even when no
 /// later validation beats it; a new best after the move replaces it in the export. An export
@@ -615,6 +650,23 @@ fn an_f16_export_is_half_the_size_and_the_run_continues_from_it() {
     assert_eq!(dtypes(&second.join("export/agent.safetensors")), ["F16"]);
 }
 
+/// A leg resumed under a changed config (here `export_precision`) writes that config to the
+/// run folder and its export, not the first leg's.
+#[test]
+fn a_resumed_leg_exports_the_config_it_ran_under() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, first) = first_leg(dir.path(), "");
+    let leg_config = |p: &Path| std::fs::read_to_string(p.join("export/run-config.toml")).unwrap();
+    assert!(leg_config(&first).contains("export_precision = \"f32\""));
+    let second = dir.path().join("second");
+    std::fs::create_dir_all(&second).unwrap();
+    let cfg = tiny_config(&second, "export_precision = \"f16\"");
+    run_ok(&["train", "--config", &cfg, "--out", s(&first), "--resume"]);
+    assert!(leg_config(&first).contains("export_precision = \"f16\""));
+    let saved = std::fs::read_to_string(first.join("config.toml")).unwrap();
+    assert_eq!(saved, leg_config(&first));
+}
+
 /// `scripts/long_run.sh` trains in legs and keeps each leg's export; run again, it finds the
 /// schedule done.
 #[test]
@@ -641,7 +693,21 @@ fn long_run_script_trains_in_legs_and_keeps_the_export() {
     let progress = json(&std::fs::read_to_string(keep.join("progress.json")).unwrap());
     assert_eq!(progress["iter"], 4);
     assert!(keep.join("agent.safetensors").exists());
+    assert!(keep.join("metrics.jsonl").exists() && !keep.join("metrics.jsonl.gz").exists());
     assert!(go().contains("done at iteration 4"));
+    // A log past GZIP_LOG bytes is kept gzipped (a new machine continues from it:
+    // `a_run_continues_from_an_export_with_its_log_gzipped`).
+    let (run, keep) = (dir.path().join("run2"), dir.path().join("keep2"));
+    let o = std::process::Command::new("sh")
+        .arg(&script)
+        .args([&cfg, s(&run), s(&keep), "2"])
+        .env("BIN", env!("CARGO_BIN_EXE_meta-explore"))
+        .env("GZIP_LOG", "1")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("done at iteration 4"), "{}", stdout(&o));
+    assert!(keep.join("metrics.jsonl.gz").exists() && !keep.join("metrics.jsonl").exists());
 }
 
 /// Data-parallel workers: with nothing random in the rollout (teacher forcing without

@@ -10,6 +10,7 @@ mod data;
 mod eval;
 mod eval_table;
 mod features;
+mod nav_score;
 mod pictures;
 mod run;
 mod score;

@@ -49,8 +49,8 @@ pub struct TrainArgs {
     pub resume: bool,
     /// Start an empty run folder from an export folder of the run: the `export/` every
     /// checkpoint refreshes (weights without a frozen MiniLM, the average, the best weights as
-    /// `best.safetensors`, `progress.json`, `metrics.jsonl`, `run-config.toml`), e.g.
-    /// committed from another machine. The iteration count, the log, the wall time and
+    /// `best.safetensors`, `progress.json`, `metrics.jsonl` or a gzipped `metrics.jsonl.gz`,
+    /// `run-config.toml`), e.g. committed from another machine. The iteration count, the log, the wall time and
     /// `best.bpk` carry on; the optimiser starts afresh.
     #[arg(long, value_name = "DIR")]
     pub resume_from: Option<PathBuf>,

@@ -251,8 +251,7 @@ impl RunDir {
             state.best_iter = None;
         }
         load_weights(agent, &from.join("agent.safetensors"))?;
-        let log = from.join("metrics.jsonl");
-        let bytes = std::fs::read(&log).map_err(io_err(&log))?;
+        let bytes = read_export_log(from)?;
         let own = self.path("metrics.jsonl");
         write_atomic(&own, &bytes)?;
         truncate_log(&own, state.iter)?;
@@ -285,6 +284,18 @@ pub fn append<T: Serialize>(path: &std::path::Path, lines: &[T]) -> Result<()> {
 }
 
 /// Keeps the log lines of iterations up to `iter` (a resumed run rewrites what followed).
+/// An export's log: `metrics.jsonl`, or `metrics.jsonl.gz` where a long run's log was
+/// committed compressed (16,000 iterations write 6.8 MB, 1.9 MB gzipped).
+fn read_export_log(from: &Path) -> Result<Vec<u8>> {
+    let log = from.join("metrics.jsonl");
+    let gz = from.join("metrics.jsonl.gz");
+    if log.exists() || !gz.exists() {
+        return std::fs::read(&log).map_err(io_err(&log));
+    }
+    let packed = std::fs::read(&gz).map_err(io_err(&gz))?;
+    me_env::io::gunzip(&packed).map_err(io_err(&gz))
+}
+
 pub fn truncate_log(path: &std::path::Path, iter: usize) -> Result<()> {
     if !path.exists() {
         return Ok(());

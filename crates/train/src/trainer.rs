@@ -13,6 +13,7 @@
 //! uninterrupted one with the same `train.workers`.
 
 use crate::checkpoint::{append, export_options, truncate_log, ExportWeights, RunDir, RunState};
+use crate::config::RunConfig;
 use crate::ema::Ema;
 use crate::error::{Result, TrainError};
 use crate::evaluate::eval_subset;
@@ -165,6 +166,9 @@ fn open_run(
         let (state, optim) = run.resume(agent, optim)?;
         crate::loading::freeze_language(agent, &c.model);
         truncate_log(&log_path, state.iter)?;
+        // A leg may change the schedule or the export (`train.iters`, `export_precision`):
+        // the folder, and the export's `run-config.toml`, hold the config it ran under.
+        write_run_config(run, c)?;
         return Ok((optim, state));
     }
     if run.state()?.is_some() {
@@ -181,14 +185,19 @@ fn open_run(
         }
         _ => RunState::default(),
     };
+    write_run_config(run, c)?;
+    let agent_json = serde_json::to_string_pretty(&setup.agent).expect("config serialises");
+    run.write("agent.json", agent_json.as_bytes())?;
+    Ok((optim, state))
+}
+
+/// Writes `config.toml`, the config the run (or its latest leg) trains under.
+fn write_run_config(run: &RunDir, c: &RunConfig) -> Result<()> {
     let mut saved = c.clone();
     // A run folder moves between machines: `--data-dir` or METAEXPLORE_DATA name the data.
     saved.data.dir = None;
     let config_text = toml::to_string(&saved).map_err(|e| TrainError::Invalid(e.to_string()))?;
-    run.write("config.toml", config_text.as_bytes())?;
-    let agent_json = serde_json::to_string_pretty(&setup.agent).expect("config serialises");
-    run.write("agent.json", agent_json.as_bytes())?;
-    Ok((optim, state))
+    run.write("config.toml", config_text.as_bytes())
 }
 
 /// One optimiser step on iteration `it`'s batch: the workers' rollouts and gradients,
