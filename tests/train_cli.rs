@@ -431,6 +431,29 @@ fn train_from_export(cfg: &str, out: &Path, keep: &Path, extra: &[&str]) {
     run_ok(&args);
 }
 
+/// The iterations `run`'s log trained, in order.
+fn trained_iters(run: &Path) -> Vec<u64> {
+    log_without_time(run)
+        .iter()
+        .filter(|v| v.get("phase").is_some())
+        .map(|v| v["iter"].as_u64().unwrap())
+        .collect()
+}
+
+/// `train --resume-from keep` into `out` fails, naming each of `needles`.
+fn resume_from_fails(cfg: &str, out: &Path, keep: &Path, needles: &[&str]) {
+    let args = [
+        "train",
+        "--config",
+        cfg,
+        "--out",
+        s(out),
+        "--resume-from",
+        s(keep),
+    ];
+    fails(&args, needles);
+}
+
 /// A run continues on another machine from nothing but a copy of its `export/` folder: the
 /// iteration count, the log and the wall time carry on.
 #[test]
@@ -452,29 +475,17 @@ fn a_run_continues_from_its_export_on_another_machine() {
     assert!(seconds > 0.0);
     let keep = move_export(&first, dir.path());
     let second = dir.path().join("second");
-    let keep_arg = s(&keep).to_string();
     train_from_export(&cfg, &second, &keep, &[]);
-    let iters: Vec<u64> = log_without_time(&second)
-        .iter()
-        .filter(|v| v.get("phase").is_some())
-        .map(|v| v["iter"].as_u64().unwrap())
-        .collect();
-    assert_eq!(iters, [1, 2, 3, 4], "the log carries on");
+    assert_eq!(trained_iters(&second), [1, 2, 3, 4], "the log carries on");
     let state = json(&std::fs::read_to_string(second.join("state.json")).unwrap());
     assert_eq!(state["iter"], 4);
     assert!(state["seconds"].as_f64().unwrap() > seconds, "{state}");
     // An export folder without its weights is named.
     std::fs::remove_file(keep.join("agent.safetensors")).unwrap();
-    fails(
-        &[
-            "train",
-            "--config",
-            &cfg,
-            "--out",
-            s(&dir.path().join("third")),
-            "--resume-from",
-            &keep_arg,
-        ],
+    resume_from_fails(
+        &cfg,
+        &dir.path().join("third"),
+        &keep,
         &["agent.safetensors"],
     );
 }
@@ -492,24 +503,12 @@ fn a_run_continues_from_an_export_with_its_log_gzipped() {
     std::fs::remove_file(&log).unwrap();
     let second = dir.path().join("second");
     train_from_export(&cfg, &second, &keep, &[]);
-    let iters: Vec<u64> = log_without_time(&second)
-        .iter()
-        .filter(|v| v.get("phase").is_some())
-        .map(|v| v["iter"].as_u64().unwrap())
-        .collect();
-    assert_eq!(iters, [1, 2, 3, 4], "the log carries on");
+    assert_eq!(trained_iters(&second), [1, 2, 3, 4], "the log carries on");
     std::fs::write(&gz, b"not gzip").unwrap();
-    let keep_arg = s(&keep).to_string();
-    fails(
-        &[
-            "train",
-            "--config",
-            &cfg,
-            "--out",
-            s(&dir.path().join("third")),
-            "--resume-from",
-            &keep_arg,
-        ],
+    resume_from_fails(
+        &cfg,
+        &dir.path().join("third"),
+        &keep,
         &["metrics.jsonl.gz"],
     );
 }
