@@ -43,6 +43,11 @@ while :; do
     echo "$(date -u +%FT%TZ) leg from iteration $done_iters to $next"
     # shellcheck disable=SC2086
     "$BIN" train --config "$CONFIG" --out "$RUN" $DATA_ARGS $START --stop-after "$next"
+    # An export whose schedule is complete leaves nothing to train (and no export/ to keep).
+    if [ ! -d "$RUN/export" ] && [ "$START" != "--resume" ]; then
+        echo "$(date -u +%FT%TZ) done at iteration $done_iters: the schedule of $KEEP is complete"
+        exit 0
+    fi
     mkdir -p "$KEEP"
     cp "$RUN"/export/* "$KEEP"/
     # A log past GZIP_LOG bytes (default 4 MB) is kept gzipped, to stay small enough to commit;

@@ -351,6 +351,42 @@ done
     --split val_seen,val_unseen --exploit all --explore-gate 0.1 --stop-threshold 0.2 \
     --out "$OUT/summary/r2r_match_deep.gate0.1"
 
+# One more leg for the deep agent (docs/RESULTS.md "A fifth leg for the deep agent"), and
+# ensembles of the published R2R agents ("Ensembles"): the deep agent and the chain's, with the
+# fine-tune, on val_seen; the stop threshold swept on val_seen from one `here` and one
+# `best_stop` evaluation; both splits at the members' threshold and at the swept one.
+FT=checkpoints/experiments/r2r_match_deep_ft
+"$BIN" eval --config "$FT/run-config.toml" --data-dir "$DATA" --checkpoint "$FT/best.safetensors" \
+    --split val_seen,val_unseen --exploit spectral --explore-gate 0.1 --stop-threshold 0.2 \
+    --out "$OUT/ensemble/ft"
+C=checkpoints/published/r2r_match_envdrop_long2/agent.safetensors
+ENS=(--config "$D/run-config.toml" --data-dir "$DATA" --explore-gate 0.1)
+for m in "$C" "$C,$FT/best.safetensors" "$FT/best.safetensors" \
+    "$C,checkpoints/published/r2r_match_envdrop_long/agent.safetensors"; do
+    "$BIN" eval "${ENS[@]}" --checkpoint "$D/agent.safetensors" --ensemble "$m" --split val_seen \
+        --exploit spectral --stop-threshold 0.2 --out "$OUT/ensemble/deep+$(echo "$m" | tr '/,' '_+')"
+done
+"$BIN" eval "${ENS[@]}" --checkpoint "$C" --ensemble "$FT/best.safetensors" --split val_seen \
+    --exploit spectral --stop-threshold 0.2 --out "$OUT/ensemble/chain+ft"
+for r in here best_stop; do
+    "$BIN" eval "${ENS[@]}" --checkpoint "$D/agent.safetensors" --ensemble "$C" --split val_seen \
+        --exploit spectral --stop-threshold none --stop-rule "$r" --out "$OUT/ensemble/sweep.$r"
+done
+python3 scripts/diagnose/stop_threshold.py "$DATA" "$OUT/ensemble/sweep.here" \
+    "$OUT/ensemble/sweep.best_stop" val_seen spectral
+for t in 0.2 0.25; do
+    "$BIN" eval "${ENS[@]}" --checkpoint "$D/agent.safetensors" --ensemble "$C" \
+        --split val_seen,val_unseen --exploit none,spectral --stop-threshold "$t" \
+        --out "$OUT/ensemble/deep+chain.$t"
+done
+for g in 0.05 0.2; do
+    "$BIN" eval --config "$D/run-config.toml" --data-dir "$DATA" --explore-gate "$g" \
+        --checkpoint "$D/agent.safetensors" --ensemble "$C" --split val_seen --exploit spectral \
+        --stop-threshold 0.25 --out "$OUT/ensemble/gate$g"
+done
+"$BIN" eval "${ENS[@]}" --checkpoint "$D/agent.safetensors" --ensemble "$C,$FT/best.safetensors" \
+    --split val_unseen --exploit spectral --stop-threshold 0.2 --out "$OUT/ensemble/deep+chain+ft"
+
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").
 "$BIN" eval --config checkpoints/published/reverie_match_ema/run-config.toml --data-dir "$DATA" \

@@ -327,6 +327,31 @@ fn the_published_r2r_match_deep_checkpoint_reproduces_its_numbers() {
     );
 }
 
+/// The ensemble of the two published R2R agents (docs/RESULTS.md "Ensembles"): the deep agent
+/// with the chain's, their decisions averaged, at the members' gate and threshold.
+#[test]
+fn the_ensemble_of_the_published_r2r_agents_reproduces_its_numbers() {
+    published_reproduces_with(
+        "checkpoints/published/r2r_match_deep/run-config.toml",
+        "checkpoints/published/r2r_match_deep/agent.safetensors",
+        48,
+        &[
+            "--stop-threshold",
+            "0.2",
+            "--explore-gate",
+            "0.1",
+            "--ensemble",
+            "checkpoints/published/r2r_match_envdrop_long2/agent.safetensors",
+        ],
+        &[
+            ("sr", 54.166666666666664),
+            ("spl", 44.631726099007466),
+            ("ndtw", 53.00768465301998),
+            ("tl", 11.619365902757972),
+        ],
+    );
+}
+
 #[test]
 fn the_published_reverie_match_checkpoint_reproduces_its_numbers() {
     published_reproduces(

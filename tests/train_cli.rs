@@ -215,6 +215,18 @@ fn train_eval_export_and_reload() {
     assert!(std::fs::read_to_string(&svg).unwrap().contains("<circle"));
     ok(&["plot", "--run", s(&run)]);
     assert!(run.join("plots/loss.svg").exists() && run.join("plots/val_unseen_sr.svg").exists());
+    // A long run's committed log is gzipped: `plot` reads it as well, to the same curves.
+    let loss = std::fs::read(run.join("plots/loss.svg")).unwrap();
+    let log = run.join("metrics.jsonl");
+    std::fs::write(
+        run.join("metrics.jsonl.gz"),
+        me_env::io::gzip(&std::fs::read(&log).unwrap()),
+    )
+    .unwrap();
+    std::fs::remove_file(&log).unwrap();
+    let plots = dir.path().join("gz-plots");
+    ok(&["plot", "--run", s(&run), "--out", s(&plots)]);
+    assert_eq!(std::fs::read(plots.join("loss.svg")).unwrap(), loss);
 }
 
 fn run_ok(args: &[&str]) -> std::process::Output {
@@ -667,7 +679,7 @@ fn a_resumed_leg_exports_the_config_it_ran_under() {
 }
 
 /// `scripts/long_run.sh` trains in legs and keeps each leg's export; run again, it finds the
-/// schedule done.
+/// schedule done, on the same machine as on a new one that has only the kept export.
 #[test]
 fn long_run_script_trains_in_legs_and_keeps_the_export() {
     let dir = tempfile::tempdir().unwrap();
@@ -694,6 +706,17 @@ fn long_run_script_trains_in_legs_and_keeps_the_export() {
     assert!(keep.join("agent.safetensors").exists());
     assert!(keep.join("metrics.jsonl").exists() && !keep.join("metrics.jsonl.gz").exists());
     assert!(go().contains("done at iteration 4"));
+    // On a new machine (no run folder) the kept export's complete schedule trains nothing.
+    std::fs::remove_dir_all(&run).unwrap();
+    let again = go();
+    assert!(
+        again.contains("done at iteration 4: the schedule"),
+        "{again}"
+    );
+    assert_eq!(
+        json(&std::fs::read_to_string(keep.join("progress.json")).unwrap())["iter"],
+        4
+    );
     // A log past GZIP_LOG bytes is kept gzipped (a new machine continues from it:
     // `a_run_continues_from_an_export_with_its_log_gzipped`).
     let (run, keep) = (dir.path().join("run2"), dir.path().join("keep2"));

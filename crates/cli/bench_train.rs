@@ -210,6 +210,7 @@ pub fn run(a: BenchTrainArgs) -> Result<ExitCode> {
             setup: &setup,
             agent: &agent,
             language: &WordCache::frozen(),
+            ensemble: &[],
             device: &device,
         };
         evaluator.evaluate(&eps, &infos, c.train.exploit, &|_| {})?;

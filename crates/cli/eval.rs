@@ -2,13 +2,13 @@
 //! Table 3 layout), and the blindness check (`--blind`: the same with zeroed view features).
 
 use crate::blindness;
+use crate::ensemble::Members;
+use crate::eval_run::EvalRun;
 use crate::eval_table::eval_table;
-use crate::run::{load_config, open_setup, ConfigArgs};
+use crate::run::{comma_paths, load_config, open_setup, ConfigArgs};
 use anyhow::{anyhow, Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use me_env::features::FeatureSource;
 use me_env::io::write_atomic;
-use me_report::record::{exploited_share, stopped_at_threshold};
 use me_train::config::{valid_explore_gate, valid_stop_threshold, PAPER_EXPLORE_GATE};
 use me_train::episode_files::split_name;
 use me_train::evaluate::Evaluator;
@@ -17,7 +17,7 @@ use me_train::language::WordCache;
 use me_train::trainer::load_agent;
 use me_train::travel::valid_travel_cost;
 use me_train::walk::StopRule;
-use serde_json::{json, Value};
+use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -43,6 +43,15 @@ pub struct EvalArgs {
     /// `train.exploit`.
     #[arg(long)]
     pub exploit: Option<String>,
+    /// An ensemble: more weights, comma-separated, whose decisions are averaged with the
+    /// checkpoint's. At every step each member reads its own embeddings of the shared map, and
+    /// the loop averages their exploration and stop probabilities, `P_explore` and progress
+    /// (and object logits); the walk, the mode gate and the stop follow the average. Each
+    /// member's architecture comes from the `run-config.toml` beside it (an export folder) or
+    /// `config.toml` (a run folder), and it must read the same inputs as --config (data set,
+    /// features, word match, language encoder). It costs one forward pass per member.
+    #[arg(long, value_name = "FILES")]
+    pub ensemble: Option<String>,
     /// Output folder (default: `eval/` beside the checkpoint).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -96,7 +105,7 @@ const TABLE3: [ExploitPolicy; 7] = [
     ExploitPolicy::Jump,
 ];
 
-fn policy_name(p: ExploitPolicy) -> String {
+pub fn policy_name(p: ExploitPolicy) -> String {
     serde_json::to_value(p)
         .ok()
         .and_then(|v| v.as_str().map(String::from))
@@ -148,14 +157,7 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     if !a.checkpoint.is_file() {
         return Err(anyhow!("{}: no such checkpoint", a.checkpoint.display()));
     }
-    let files: Vec<PathBuf> = a
-        .episodes
-        .iter()
-        .flat_map(|l| l.split(','))
-        .map(str::trim)
-        .filter(|f| !f.is_empty())
-        .map(PathBuf::from)
-        .collect();
+    let files = comma_paths(a.episodes.as_deref());
     let splits = eval_splits(a.split.as_deref(), &files)?;
     let splits: Vec<&str> = splits.iter().map(String::as_str).collect();
     for f in files {
@@ -167,6 +169,8 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     let device = setup.config.model.device.device(false);
     let agent = load_agent(&setup, &device, &a.checkpoint)
         .with_context(|| format!("loading {}", a.checkpoint.display()))?;
+    let members = Members::load(&setup, &device, a.ensemble.as_deref())?;
+    let ensemble = members.members();
     let out = a
         .out
         .clone()
@@ -197,11 +201,13 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
                     blind,
                     out: &out,
                     checkpoint: &a.checkpoint,
+                    ensemble: &members.files,
                 };
                 let evaluator = Evaluator {
                     setup: &setup,
                     agent: &agent,
                     language: &language,
+                    ensemble: &ensemble,
                     device: &device,
                 };
                 all.push(run.evaluate(&evaluator, eps, infos)?);
@@ -232,6 +238,18 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
         md.push_str(&format!(
             "\nTravel cost: {} nats per metre (the greedy choice maximises log p - cost * metres).\n",
             setup.config.train.travel_cost
+        ));
+    }
+    if !members.files.is_empty() {
+        let names: Vec<String> = members
+            .files
+            .iter()
+            .map(|f| f.display().to_string())
+            .collect();
+        md.push_str(&format!(
+            "\nEnsemble: {} with {} (their decisions averaged).\n",
+            a.checkpoint.display(),
+            names.join(", ")
         ));
     }
     if a.blind {
@@ -315,87 +333,4 @@ fn parse_policies(
             })
             .collect::<Result<_>>()?,
     })
-}
-
-/// One split and policy of `eval`, with real or zeroed features.
-struct EvalRun<'a> {
-    split: &'a str,
-    policy: ExploitPolicy,
-    blind: bool,
-    out: &'a Path,
-    checkpoint: &'a Path,
-}
-
-impl EvalRun<'_> {
-    /// The row name: the policy, `+ blind` with zeroed features.
-    fn name(&self) -> String {
-        let p = policy_name(self.policy);
-        if self.blind {
-            format!("{p} (blind)")
-        } else {
-            p
-        }
-    }
-
-    /// Evaluates, writes `{split}.{policy}[.blind].{predictions.json, episodes.jsonl,
-    /// metrics.json}` (and `scores.jsonl`, each episode's metrics, when the split has goals)
-    /// and returns the metrics entry.
-    fn evaluate(
-        &self,
-        evaluator: &Evaluator,
-        eps: &[me_env::Episode],
-        infos: &[me_train::setup::EpisodeInfo],
-    ) -> Result<Value> {
-        let name = self.name();
-        let pb = ProgressBar::new(eps.len() as u64);
-        pb.set_style(
-            ProgressStyle::with_template("{bar:30} {pos}/{len} episodes [{eta}] {msg}").unwrap(),
-        );
-        pb.set_message(format!("{} {name}", self.split));
-        let t0 = std::time::Instant::now();
-        let r = evaluator.evaluate(eps, infos, self.policy, &|n| pb.inc(n as u64))?;
-        pb.finish_and_clear();
-        let secs = t0.elapsed().as_secs_f64();
-        let stem = format!(
-            "{}.{}{}",
-            self.split,
-            policy_name(self.policy),
-            if self.blind { ".blind" } else { "" }
-        );
-        let file = |ext: &str| self.out.join(format!("{stem}.{ext}"));
-        let preds = serde_json::to_string(&r.predictions)?;
-        write_atomic(&file("predictions.json"), preds.as_bytes())?;
-        let lines: String = r
-            .records
-            .iter()
-            .map(|x| serde_json::to_string(x).map(|s| s + "\n"))
-            .collect::<Result<_, _>>()?;
-        write_atomic(&file("episodes.jsonl"), lines.as_bytes())?;
-        if let Some((_, per)) = &r.scored {
-            let lines: String = per
-                .iter()
-                .map(|x| serde_json::to_string(x).map(|s| s + "\n"))
-                .collect::<Result<_, _>>()?;
-            write_atomic(&file("scores.jsonl"), lines.as_bytes())?;
-        }
-        let metrics = r.scored.as_ref().map(|(s, _)| s);
-        let entry = json!({
-            "split": self.split, "exploit": name, "episodes": eps.len(),
-            "features": if self.blind { "zeros" } else { "real" },
-            "stop_rule": evaluator.setup.config.train.stop_rule,
-            "stop_threshold": evaluator.setup.config.train.stop_threshold,
-            "stopped_at_threshold": evaluator.setup.config.train.stop_threshold
-                .map(|t| stopped_at_threshold(&r.records, t as f32)),
-            "explore_gate": evaluator.setup.config.train.explore_gate,
-            "travel_cost": evaluator.setup.config.train.travel_cost,
-            "exploited": exploited_share(&r.records),
-            "seconds": secs, "metrics": metrics, "chance_grounding": r.chance_grounding,
-            "checkpoint": self.checkpoint.display().to_string(),
-        });
-        write_atomic(
-            &file("metrics.json"),
-            serde_json::to_string_pretty(&entry)?.as_bytes(),
-        )?;
-        Ok(entry)
-    }
 }

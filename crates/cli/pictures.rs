@@ -107,9 +107,10 @@ pub fn viz(a: VizArgs) -> Result<ExitCode> {
 type Chart = (String, String, Vec<(f64, f64)>, bool);
 
 pub fn plot(a: PlotArgs) -> Result<ExitCode> {
+    // A long run's committed log may be gzipped (`metrics.jsonl.gz`).
     let log = a.run.join("metrics.jsonl");
-    let text =
-        std::fs::read_to_string(&log).with_context(|| format!("reading {}", log.display()))?;
+    let text = String::from_utf8(me_env::error::read_file_or_gz(&log)?)
+        .with_context(|| format!("{}: not UTF-8", log.display()))?;
     let rows: Vec<Value> = text
         .lines()
         .enumerate()

@@ -116,6 +116,16 @@ pub fn load_config(a: &ConfigArgs) -> Result<RunConfig> {
     Ok(c)
 }
 
+/// A comma-separated list of files (`None`, or blanks between commas: none).
+pub fn comma_paths(list: Option<&str>) -> Vec<PathBuf> {
+    list.iter()
+        .flat_map(|l| l.split(','))
+        .map(str::trim)
+        .filter(|f| !f.is_empty())
+        .map(PathBuf::from)
+        .collect()
+}
+
 pub fn open_setup(c: RunConfig) -> Result<Setup> {
     let sp = crate::spinner("loading");
     let s = Setup::open(c, &|m| sp.set_message(m.to_string()))?;

@@ -86,6 +86,19 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
+/// [`read_file`] of `path`, or of `{path}.gz` where only that exists: a long run's
+/// `metrics.jsonl` is committed gzipped once it grows past a few MB.
+pub fn read_file_or_gz(path: &Path) -> Result<Vec<u8>> {
+    let mut gz = path.as_os_str().to_owned();
+    gz.push(".gz");
+    let gz = std::path::PathBuf::from(gz);
+    if path.exists() || !gz.exists() {
+        read_file(path)
+    } else {
+        read_file(&gz)
+    }
+}
+
 /// Parses a JSON file (gzip-compressed when its name ends in `.gz`) into a generic value; a syntax error or truncation names the file and
 /// the line/column serde reports. `NaN` and `Infinity` (which Python's `json` writes but JSON
 /// forbids) are read as `null`, so that the typed parse that follows names the record and

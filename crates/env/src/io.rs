@@ -73,4 +73,21 @@ mod gzip_tests {
         let e = crate::error::read_file(&gz).unwrap_err().to_string();
         assert!(e.contains("x.json.gz") && e.contains("not gzip"), "{e}");
     }
+
+    #[test]
+    fn a_file_is_read_plain_else_gzipped_beside_it() {
+        use crate::error::read_file_or_gz;
+        let dir = tempfile::tempdir().unwrap();
+        let log = dir.path().join("metrics.jsonl");
+        let e = read_file_or_gz(&log).unwrap_err().to_string();
+        assert!(e.contains("metrics.jsonl"), "{e}");
+        write_data(&dir.path().join("metrics.jsonl.gz"), b"packed").unwrap();
+        assert_eq!(read_file_or_gz(&log).unwrap(), b"packed");
+        std::fs::write(&log, b"plain").unwrap();
+        assert_eq!(
+            read_file_or_gz(&log).unwrap(),
+            b"plain",
+            "the plain file first"
+        );
+    }
 }

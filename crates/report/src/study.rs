@@ -54,7 +54,8 @@ fn scores(path: &Path) -> Result<Option<Scores>, String> {
 /// Reads variant `name` from its folder `dir`.
 pub fn read_variant(dir: &Path, name: &str) -> Result<Variant, String> {
     let log = dir.join("metrics.jsonl");
-    let text = std::fs::read_to_string(&log).map_err(|e| format!("{}: {e}", log.display()))?;
+    let bytes = me_env::error::read_file_or_gz(&log).map_err(|e| e.to_string())?;
+    let text = String::from_utf8_lossy(&bytes);
     let (mut iters, mut episodes, mut secs) = (0, 0usize, 0.0);
     let (mut curve, mut best) = (Vec::new(), None::<(f64, usize)>);
     for (i, line) in text.lines().enumerate() {

@@ -283,19 +283,13 @@ pub fn append<T: Serialize>(path: &std::path::Path, lines: &[T]) -> Result<()> {
     Ok(())
 }
 
-/// Keeps the log lines of iterations up to `iter` (a resumed run rewrites what followed).
 /// An export's log: `metrics.jsonl`, or `metrics.jsonl.gz` where a long run's log was
 /// committed compressed (16,000 iterations write 6.8 MB, 1.9 MB gzipped).
 fn read_export_log(from: &Path) -> Result<Vec<u8>> {
-    let log = from.join("metrics.jsonl");
-    let gz = from.join("metrics.jsonl.gz");
-    if log.exists() || !gz.exists() {
-        return std::fs::read(&log).map_err(io_err(&log));
-    }
-    let packed = std::fs::read(&gz).map_err(io_err(&gz))?;
-    me_env::io::gunzip(&packed).map_err(io_err(&gz))
+    Ok(me_env::error::read_file_or_gz(&from.join("metrics.jsonl"))?)
 }
 
+/// Keeps the log lines of iterations up to `iter` (a resumed run rewrites what followed).
 pub fn truncate_log(path: &std::path::Path, iter: usize) -> Result<()> {
     if !path.exists() {
         return Ok(());

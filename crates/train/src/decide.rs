@@ -3,65 +3,20 @@
 //! (teacher, sample or argmax) as a [`Choice`], which the episode's [`Walk`] applies. The
 //! decision's inputs and labels are recorded for the batched training pass.
 
-use crate::batch::map_input;
 use crate::error::Result;
 use crate::expert::teacher_token;
 use crate::exploit::{local_goal, ExploitPolicy, GoalContext};
-use crate::grounding::{node_objects, object_tokens, NodeObjects, TokenParts};
-use crate::local_views::{current_panorama, live_input};
+use crate::grounding::{node_objects, NodeObjects};
 use crate::map::MapTokens;
+use crate::model_step::RowOutputs;
 use crate::rollout::{DecisionStep, Drive, Looper, PanoramaRecord};
 use crate::setup::EpisodeInfo;
-use crate::tensors::{host, indices};
 use crate::travel::travel_argmax;
 use crate::walk::{Choice, NodeScore, Walk};
-use burn::tensor::activation::softmax;
 use me_env::batch::{BatchEnv, Observation};
 use me_report::record::StepRecord;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-
-/// The model's outputs at one decision, on the host; per row.
-struct HostOutputs {
-    /// `[R, N]` exploration probabilities.
-    probs: Vec<f32>,
-    width: usize,
-    p_explore: Vec<f32>,
-    progress: Vec<f32>,
-    /// `[R, O]` object logits and `O`, with grounding.
-    objects: Option<(usize, Vec<f32>)>,
-}
-
-/// One row's share of [`HostOutputs`]; the teacher's rows (no model step) explore with no
-/// probabilities, `P_explore` 1 and progress 0.
-struct RowOutputs<'a> {
-    /// Over the row's tokens.
-    probs: &'a [f32],
-    p_explore: f32,
-    progress: f32,
-    /// Over the `O` object slots, with grounding.
-    objects: Option<&'a [f32]>,
-}
-
-impl<'a> RowOutputs<'a> {
-    /// Row `r`, whose map has `n` tokens.
-    fn of(h: Option<&'a HostOutputs>, r: usize, n: usize) -> Self {
-        match h {
-            None => RowOutputs {
-                probs: &[],
-                p_explore: 1.0,
-                progress: 0.0,
-                objects: None,
-            },
-            Some(h) => RowOutputs {
-                probs: &h.probs[r * h.width..r * h.width + n],
-                p_explore: h.p_explore[r],
-                progress: h.progress[r],
-                objects: h.objects.as_ref().map(|(w, l)| &l[r * w..(r + 1) * w]),
-            },
-        }
-    }
-}
 
 /// The deciding rows of one step: who they are and what they see.
 pub(crate) struct Deciders<'a> {
@@ -149,39 +104,6 @@ impl Looper<'_> {
         step.tokens = tokens;
         step.objects = objects;
         Ok(step)
-    }
-
-    /// The forward-only step of the deciding rows (`None` when the teacher drives).
-    fn model_outputs(
-        &self,
-        rows: &[usize],
-        tokens: &[MapTokens],
-        objects: &[NodeObjects],
-        panoramas: &[PanoramaRecord],
-    ) -> Option<HostOutputs> {
-        let language = self.language.as_ref()?;
-        let (opts, device) = (&self.x.opts, self.x.device);
-        let mut input = map_input(tokens, self.dim, device);
-        if self.x.agent.local.is_some() {
-            let maps: Vec<&MapTokens> = tokens.iter().collect();
-            let views: Vec<&[f32]> = maps
-                .iter()
-                .map(|t| panoramas[current_panorama(t)].views.as_slice())
-                .collect();
-            input.local = Some(live_input(&maps, &views, self.dim, device));
-        }
-        input.objects = opts
-            .ground
-            .then(|| object_tokens(objects, TokenParts::of(opts.names, opts.words), device));
-        let lang = language.select(indices(rows, device));
-        let out = self.x.agent.step_map(&lang, input);
-        Some(HostOutputs {
-            width: out.logits.dims()[1],
-            probs: host(softmax(out.logits.clone(), 1)),
-            p_explore: host(out.p_explore()),
-            progress: host(out.progress.clone()),
-            objects: out.object_logits.map(|o| (o.dims()[1], host(o))),
-        })
     }
 
     /// One row's choice (Algorithm 1): the forced stop; else, when the mode gate opens

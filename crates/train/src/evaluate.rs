@@ -1,6 +1,7 @@
 //! Evaluation on a split (issue 4, item 8): the agent of Algorithm 1 with greedy exploration
 //! and the chosen exploitation policy, scored with the standard metrics.
 
+use crate::ensemble::Member;
 use crate::error::Result;
 use crate::exploit::ExploitPolicy;
 use crate::grounding::chance_grounding;
@@ -40,6 +41,9 @@ pub struct Evaluator<'a> {
     pub setup: &'a Setup,
     pub agent: &'a Agent,
     pub language: &'a WordCache,
+    /// More agents averaged with `agent` at every decision ([`crate::ensemble`]; empty for
+    /// one agent).
+    pub ensemble: &'a [Member<'a>],
     pub device: &'a Device,
 }
 
@@ -58,6 +62,10 @@ impl Evaluator<'_> {
         let all: Vec<&[u32]> = infos.iter().map(|i| i.tokens.as_slice()).collect();
         self.language
             .prefill_on(self.agent, &all, self.device, c.train.workers);
+        for m in self.ensemble {
+            m.language
+                .prefill_on(m.agent, &all, self.device, c.train.workers);
+        }
         let chunks: Vec<(&[Episode], &[EpisodeInfo])> = episodes
             .chunks(c.train.eval_batch)
             .zip(infos.chunks(c.train.eval_batch))
@@ -95,6 +103,7 @@ impl Evaluator<'_> {
         let mut env = BatchEnv::new(s.loaded.world.clone(), s.features.clone(), eps.to_vec())?;
         let x = RolloutInputs {
             agent: self.agent,
+            ensemble: self.ensemble,
             infos,
             spectra: &s.spectra,
             language: self.language,

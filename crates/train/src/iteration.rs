@@ -128,6 +128,7 @@ impl ShardRun<'_> {
         )?;
         let x = RolloutInputs {
             agent: &self.forward,
+            ensemble: &[],
             infos: self.shard.infos,
             spectra: &s.spectra,
             language: self.language,

@@ -21,12 +21,14 @@
 //!   training paths, read back through `data.augment`.
 //! - [`error`]: the crate's error, naming files and keys.
 
+pub mod arrival;
 pub mod augment;
 pub mod batch;
 pub mod checkpoint;
 pub mod config;
 pub mod decide;
 pub mod ema;
+pub mod ensemble;
 pub mod episode_files;
 pub mod error;
 pub mod evaluate;
@@ -40,6 +42,7 @@ pub mod local_views;
 pub mod log;
 pub mod losses;
 pub mod map;
+pub mod model_step;
 pub mod object_names;
 pub mod objective;
 pub mod optim;

@@ -110,7 +110,18 @@ pub fn materialize<M: Module>(module: &M) {
 /// The agent of `setup` with the weights of `path` (a run's `.bpk` or an export). An export
 /// without its language encoder gets the pretrained one the config names.
 pub fn load_agent(setup: &Setup, device: &Device, path: &Path) -> Result<Agent> {
-    let mut agent = setup.agent.init(device);
+    load_agent_as(setup, &setup.agent, device, path)
+}
+
+/// [`load_agent`] for an agent of architecture `arch` on `setup`'s inputs (an ensemble
+/// member, [`Setup::member_architecture`]).
+pub fn load_agent_as(
+    setup: &Setup,
+    arch: &AgentConfig,
+    device: &Device,
+    path: &Path,
+) -> Result<Agent> {
+    let mut agent = arch.init(device);
     let export = path.extension().is_some_and(|e| e == "safetensors");
     if export && path.exists() && !me_model::io::has_language(path)? {
         let dir = setup.pretrained.as_ref().ok_or_else(|| {
@@ -121,7 +132,7 @@ pub fn load_agent(setup: &Setup, device: &Device, path: &Path) -> Result<Agent> 
         })?;
         load_pretrained_language(&mut agent, dir)?;
     }
-    load_any(&mut agent, &setup.agent, path)?;
+    load_any(&mut agent, arch, path)?;
     Ok(agent)
 }
 

@@ -7,18 +7,16 @@
 //! the losses over all of them in one batched pass with gradients ([`crate::replay`]).
 
 use crate::decide::Deciders;
-use crate::error::Result;
+use crate::ensemble::{columns, map_width, Member};
+use crate::error::{Result, TrainError};
 use crate::exploit::{ExploitPolicy, PathScorer};
 use crate::grounding::NodeObjects;
 use crate::language::WordCache;
 use crate::map::MapTokens;
 use crate::setup::EpisodeInfo;
-use crate::tensors::host;
-use crate::views::{nav_types, panorama_batch};
 use crate::walk::{StopRule, Walk};
 use burn::prelude::*;
 use me_env::batch::{Action, BatchEnv, Observation};
-use me_env::geometry::VIEWS;
 use me_env::names::NameEmbeddings;
 use me_env::word_match::InstructionWords;
 use me_model::{Agent, LanguageCache};
@@ -175,7 +173,12 @@ pub struct Rollout {
 pub(crate) struct Looper<'a> {
     pub x: RolloutInputs<'a>,
     pub language: Option<LanguageCache>,
-    /// Map width `D` and step embeddings of the agent.
+    /// The same for each of [`RolloutInputs::ensemble`] (empty without the model).
+    pub ensemble_language: Vec<LanguageCache>,
+    /// Each agent's columns of the map embeddings (the agent's, then the ensemble's;
+    /// [`crate::ensemble`]).
+    pub columns: Vec<(usize, usize)>,
+    /// Map width: the agent's `D`, or the members' side by side; and the step embeddings.
     pub dim: usize,
     pub max_embed: usize,
     /// Each episode's instruction words for the grounding head's match (with
@@ -188,6 +191,9 @@ pub(crate) struct Looper<'a> {
 #[derive(Clone, Copy)]
 pub struct RolloutInputs<'a> {
     pub agent: &'a Agent,
+    /// More agents whose outputs are averaged with `agent`'s at every decision (evaluation's
+    /// `--ensemble`; empty for one agent).
+    pub ensemble: &'a [Member<'a>],
     pub infos: &'a [EpisodeInfo],
     pub spectra: &'a NodeSpectra,
     pub language: &'a WordCache,
@@ -202,11 +208,28 @@ pub struct RolloutInputs<'a> {
 pub fn rollout(x: RolloutInputs<'_>, env: &mut BatchEnv, rng: &mut ChaCha8Rng) -> Result<Rollout> {
     let b = env.len();
     let agent = x.agent;
-    let language = (!matches!(x.opts.drive, Drive::Teacher { .. })).then(|| {
-        let tokens: Vec<&[u32]> = x.infos.iter().map(|i| i.tokens.as_slice()).collect();
-        let (words, mask) = x.language.encode(agent, &tokens, x.device);
-        agent.prepare_language(words, mask)
-    });
+    if !x.ensemble.is_empty() && agents(&x).any(|a| a.local.is_some()) {
+        return Err(TrainError::Invalid(
+            "an ensemble of agents with the fine-scale branch (model.local_layers) is not supported"
+                .into(),
+        ));
+    }
+    let tokens: Vec<&[u32]> = x.infos.iter().map(|i| i.tokens.as_slice()).collect();
+    let prepare = |a: &Agent, cache: &WordCache| {
+        let (words, mask) = cache.encode(a, &tokens, x.device);
+        a.prepare_language(words, mask)
+    };
+    let runs_model = !matches!(x.opts.drive, Drive::Teacher { .. });
+    let language = runs_model.then(|| prepare(agent, x.language));
+    let ensemble_language = match runs_model {
+        true => x
+            .ensemble
+            .iter()
+            .map(|m| prepare(m.agent, m.language))
+            .collect(),
+        false => Vec::new(),
+    };
+    let columns = columns(&agents(&x).map(map_width).collect::<Vec<_>>());
     let words = match x.opts.words.filter(|_| x.opts.ground) {
         Some(w) => env
             .episodes()
@@ -218,9 +241,14 @@ pub fn rollout(x: RolloutInputs<'_>, env: &mut BatchEnv, rng: &mut ChaCha8Rng) -
     let looper = Looper {
         x,
         language,
+        ensemble_language,
         words,
-        dim: agent.nodes.stop.val().dims()[0],
-        max_embed: agent.nodes.step.weight.val().dims()[0],
+        dim: columns.iter().map(|c| c.1).sum(),
+        columns,
+        max_embed: agents(&x)
+            .map(|a| a.nodes.step.weight.val().dims()[0])
+            .min()
+            .unwrap_or(1),
     };
     let mut walks: Vec<Walk> = env
         .episodes()
@@ -272,71 +300,9 @@ pub fn rollout(x: RolloutInputs<'_>, env: &mut BatchEnv, rng: &mut ChaCha8Rng) -
     Ok(finish(env, walks, decisions, panoramas, x.infos))
 }
 
-impl Looper<'_> {
-    /// Every node stood on for the first time enters its walk's map with its panorama: the
-    /// panorama is recorded, and encoded (forward-only) when the model runs.
-    fn enter_panoramas(
-        &self,
-        env: &BatchEnv,
-        active: &[usize],
-        obs: &[Observation],
-        walks: &mut [Walk],
-        panoramas: &mut Vec<PanoramaRecord>,
-    ) {
-        let fresh: Vec<usize> = (0..active.len())
-            .filter(|&k| {
-                walks[active[k]]
-                    .map
-                    .node(obs[k].node)
-                    .is_none_or(|n| !n.visited)
-            })
-            .collect();
-        if fresh.is_empty() {
-            return;
-        }
-        let dim = self.dim;
-        let encoded = self.language.as_ref().map(|_| {
-            let refs: Vec<&Observation> = fresh.iter().map(|&k| &obs[k]).collect();
-            let pb = panorama_batch(&refs, env.feature_dim(), self.x.device);
-            let views = self.x.agent.encode_panorama(pb.views, pb.angles, pb.nav);
-            host(views.reshape([fresh.len() * VIEWS, dim]))
-        });
-        let zeros = vec![0.0f32; VIEWS * dim];
-        let keep_views = encoded.is_some() && self.x.agent.local.is_some();
-        for (r, &k) in fresh.iter().enumerate() {
-            let o = &obs[k];
-            let pano = encoded
-                .as_ref()
-                .map_or(&zeros[..], |v| &v[r * VIEWS * dim..(r + 1) * VIEWS * dim]);
-            let mean: Vec<f32> = (0..dim)
-                .map(|j| (0..VIEWS).map(|x| pano[x * dim + j]).sum::<f32>() / VIEWS as f32)
-                .collect();
-            let cands: Vec<(usize, usize, &[f32])> = o
-                .candidates
-                .iter()
-                .map(|c| {
-                    (
-                        c.node,
-                        c.view_index,
-                        &pano[c.view_index * dim..(c.view_index + 1) * dim],
-                    )
-                })
-                .collect();
-            let id = panoramas.len();
-            panoramas.push(PanoramaRecord {
-                features: o.features.clone(),
-                heading: o.heading,
-                nav: nav_types(o),
-                views: if keep_views {
-                    pano.to_vec()
-                } else {
-                    Vec::new()
-                },
-            });
-            let i = active[k];
-            walks[i].map.visit(env.graph(i), o.node, id, &mean, &cands);
-        }
-    }
+/// The agent, then the ensemble's members.
+pub(crate) fn agents<'a>(x: &RolloutInputs<'a>) -> impl Iterator<Item = &'a Agent> {
+    std::iter::once(x.agent).chain(x.ensemble.iter().map(|m| m.agent))
 }
 
 /// The rollout's end: final distances, the object named where each episode ended (or none),

@@ -36,6 +36,7 @@ pub fn validate(
         setup,
         agent: &valid,
         language,
+        ensemble: &[],
         device: &device,
     };
     let mut out = Vec::new();

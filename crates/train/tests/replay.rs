@@ -180,6 +180,7 @@ fn batched_equals_step_by_step(setup: Setup) {
     let mut env = BatchEnv::new(setup.loaded.world.clone(), setup.features.clone(), eps).unwrap();
     let x = RolloutInputs {
         agent: &forward,
+        ensemble: &[],
         infos: &infos,
         spectra: &setup.spectra,
         language: &language,

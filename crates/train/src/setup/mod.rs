@@ -158,6 +158,10 @@ impl EpisodeInfo {
     }
 }
 
+fn json<T: serde::Serialize>(v: &T) -> serde_json::Value {
+    serde_json::to_value(v).unwrap_or_default()
+}
+
 /// Whether the agent of `dataset` names a target object: REVERIE and SOON.
 fn grounds(dataset: Dataset) -> bool {
     matches!(dataset, Dataset::Reverie | Dataset::Soon)
@@ -172,7 +176,65 @@ pub fn resolve(data_dir: Option<&Path>, p: &Path) -> PathBuf {
     }
 }
 
+/// The architecture `m` sets on an agent whose inputs (language encoder, view features,
+/// steps, object tokens) `inputs` fixes.
+fn with_model(inputs: AgentConfig, m: &crate::config::ModelConfig) -> AgentConfig {
+    inputs
+        .with_pano_layers(m.pano_layers)
+        .with_cross_layers(m.cross_layers)
+        .with_dropout(m.dropout)
+        .with_map_hidden((m.map_hidden > 0).then_some(m.map_hidden))
+        .with_map_heads((m.map_heads > 0).then_some(m.map_heads))
+        .with_activation(non_default(m.activation))
+        .with_view_norm(m.view_norm.then_some(true))
+        .with_local_layers((m.local_layers > 0).then_some(m.local_layers))
+        .with_local_map_weight((m.local_layers > 0).then_some(m.local_map_weight))
+}
+
 impl Setup {
+    /// The architecture of another run's agent on this setup's inputs (an ensemble member,
+    /// [`crate::ensemble`]): its `[model]`, refused when it reads other inputs than this run
+    /// (data set, view features, word match, language encoder), which would be another
+    /// distribution. `source` names the other run's config in the error.
+    pub fn member_architecture(&self, other: &RunConfig, source: &Path) -> Result<AgentConfig> {
+        let (a, b) = (&self.config, other);
+        let same = [
+            (
+                "data.dataset",
+                json(&a.data.dataset) == json(&b.data.dataset),
+            ),
+            (
+                "data.features",
+                json(&a.data.features) == json(&b.data.features),
+            ),
+            (
+                "data.feature_file",
+                a.data.feature_file == b.data.feature_file,
+            ),
+            ("data.word_match", a.data.word_match == b.data.word_match),
+            ("data.objpos", json(&a.data.objpos) == json(&b.data.objpos)),
+            ("model.size", json(&a.model.size) == json(&b.model.size)),
+            ("model.pretrained", a.model.pretrained == b.model.pretrained),
+            ("model.tokenizer", a.model.tokenizer == b.model.tokenizer),
+            ("model.hidden", a.model.hidden == b.model.hidden),
+            ("model.heads", a.model.heads == b.model.heads),
+            (
+                "model.lang_layers",
+                a.model.lang_layers == b.model.lang_layers,
+            ),
+            ("model.max_words", a.model.max_words == b.model.max_words),
+            ("train.max_steps", a.train.max_steps == b.train.max_steps),
+        ];
+        if let Some((field, _)) = same.iter().find(|(_, same)| !same) {
+            return Err(TrainError::Invalid(format!(
+                "{}: {field} differs from this run's, so its agent reads other inputs and cannot \
+                 join an ensemble with it",
+                source.display()
+            )));
+        }
+        Ok(with_model(self.agent.clone(), &other.model))
+    }
+
     /// Loads the world, features, tokenizer and spectra. `phase` announces slow steps.
     pub fn open(config: RunConfig, phase: &dyn Fn(&str)) -> Result<Self> {
         let dataset = config.data.dataset;
@@ -196,20 +258,12 @@ impl Setup {
                 m.tune_language_layers, language.bert.layers
             )));
         }
-        let agent = AgentConfig::new(language.bert)
+        let inputs = AgentConfig::new(language.bert)
             .with_view_dim(views.source.dim())
-            .with_pano_layers(m.pano_layers)
-            .with_cross_layers(m.cross_layers)
             .with_max_steps((config.train.max_steps + 2).max(32))
-            .with_dropout(m.dropout)
-            .with_map_hidden((m.map_hidden > 0).then_some(m.map_hidden))
-            .with_map_heads((m.map_heads > 0).then_some(m.map_heads))
-            .with_activation(non_default(m.activation))
             .with_object_name_dim(views.names.as_ref().map(|e| e.dim()))
-            .with_object_match_dim(match_words.as_ref().map(|_| MATCH_PARTS))
-            .with_view_norm(m.view_norm.then_some(true))
-            .with_local_layers((m.local_layers > 0).then_some(m.local_layers))
-            .with_local_map_weight((m.local_layers > 0).then_some(m.local_map_weight));
+            .with_object_match_dim(match_words.as_ref().map(|_| MATCH_PARTS));
+        let agent = with_model(inputs, m);
         phase("scene object spectra");
         let (spectra, references) = spectra_and_references(&loaded, &config.sos)?;
         let vocab = object_vocab(&loaded.world, &config.sos);
