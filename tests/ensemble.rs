@@ -1,8 +1,8 @@
 //! `eval --ensemble` on the synthetic world: an agent in an ensemble with itself walks exactly
 //! as alone; an ensemble of two agents of different architectures decides on the mean of their
 //! outputs (checked at every episode's first decision, where the walks have not yet parted);
-//! the members are reported; a member without a run config beside it, or one that reads other
-//! inputs, is refused by name.
+//! the members are reported; a member without a run config beside it, one that reads other
+//! inputs, or one with the fine-scale branch is refused by name.
 
 mod common;
 use common::*;
@@ -102,6 +102,20 @@ fn an_ensemble_decides_on_its_members_mean() {
     )
     .unwrap();
     fails(&args, &["lone/config.toml", "train.max_steps"]);
+    // The small language encoder follows the evaluated run's activation: another is refused.
+    assert!(conf.contains("activation = \"gelu\""), "{conf}");
+    std::fs::write(
+        lone.join("config.toml"),
+        conf.replace("activation = \"gelu\"", "activation = \"relu\""),
+    )
+    .unwrap();
+    fails(&args, &["lone/config.toml", "model.activation"]);
+    std::fs::write(
+        lone.join("config.toml"),
+        conf.replace("local_layers = 0", "local_layers = 1"),
+    )
+    .unwrap();
+    fails(&args, &["lone/config.toml", "fine-scale branch"]);
     let args = with(&dir.path().join("missing.bpk"));
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     fails(&args, &["missing.bpk", "no such checkpoint"]);

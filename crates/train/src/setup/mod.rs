@@ -5,7 +5,7 @@
 mod inputs;
 
 use crate::augment::load_augmented;
-use crate::config::{RunConfig, WorldKind};
+use crate::config::{ModelSize, RunConfig, WorldKind};
 use crate::episode_files::{load_episode_files, EpisodeFile};
 use crate::error::{Result, TrainError};
 use crate::exploit::PathScorer;
@@ -194,8 +194,9 @@ fn with_model(inputs: AgentConfig, m: &crate::config::ModelConfig) -> AgentConfi
 impl Setup {
     /// The architecture of another run's agent on this setup's inputs (an ensemble member,
     /// [`crate::ensemble`]): its `[model]`, refused when it reads other inputs than this run
-    /// (data set, view features, word match, language encoder), which would be another
-    /// distribution. `source` names the other run's config in the error.
+    /// (data set, view features, word match, language encoder, T), which would be another
+    /// distribution, or has the fine-scale branch (whose views the shared map does not keep
+    /// per member). `source` names the other run's config in the error.
     pub fn member_architecture(&self, other: &RunConfig, source: &Path) -> Result<AgentConfig> {
         let (a, b) = (&self.config, other);
         let same = [
@@ -224,11 +225,24 @@ impl Setup {
             ),
             ("model.max_words", a.model.max_words == b.model.max_words),
             ("train.max_steps", a.train.max_steps == b.train.max_steps),
+            // The small encoder is built from this run's activation (MiniLM has its own).
+            (
+                "model.activation",
+                a.model.size == ModelSize::Minilm
+                    || json(&a.model.activation) == json(&b.model.activation),
+            ),
         ];
         if let Some((field, _)) = same.iter().find(|(_, same)| !same) {
             return Err(TrainError::Invalid(format!(
                 "{}: {field} differs from this run's, so its agent reads other inputs and cannot \
                  join an ensemble with it",
+                source.display()
+            )));
+        }
+        if a.model.local_layers > 0 || b.model.local_layers > 0 {
+            return Err(TrainError::Invalid(format!(
+                "{}: an ensemble of agents with the fine-scale branch (model.local_layers) is \
+                 not supported",
                 source.display()
             )));
         }
