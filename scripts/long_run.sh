@@ -18,9 +18,10 @@
 #
 # The data folder comes from METAEXPLORE_DATA (or DATA_DIR); the binary from BIN (default:
 # target/release/meta-explore, built when missing). A log grown past GZIP_LOG bytes (4 MB) is
-# kept as KEEP/metrics.jsonl.gz.
+# kept as KEEP/metrics.jsonl.gz. sh reads this file as it runs: editing it under a running
+# run breaks that run's shell (run a copy to keep working on the script).
 set -eu
-[ $# -ge 3 ] || { sed -n '2,20p' "$0"; exit 2; }
+[ $# -ge 3 ] || { sed -n '2,22p' "$0"; exit 2; }
 CONFIG=$1 RUN=$2 KEEP=$3 LEG=${4:-500}
 BIN=${BIN:-target/release/meta-explore}
 [ -x "$BIN" ] || cargo build --release
