@@ -86,37 +86,32 @@ fn an_ensemble_decides_on_its_members_mean() {
         "--split",
         "val_unseen",
     ];
-    let with = |m: &Path| {
-        let mut v = base.to_vec();
-        v.extend(["--ensemble", s(m)]);
-        v.iter().map(|x| x.to_string()).collect::<Vec<_>>()
+    let refused = |member: &Path, needles: &[&str]| {
+        let mut args = base.to_vec();
+        args.extend(["--ensemble", s(member)]);
+        fails(&args, needles);
     };
-    let args = with(&lone.join("best.bpk"));
-    let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    fails(&args, &["lone/best.bpk", "run-config.toml"]);
+    refused(
+        &lone.join("best.bpk"),
+        &["lone/best.bpk", "run-config.toml"],
+    );
+    // The member's run config with `from` replaced by `to` is refused, naming `needle`.
     let conf = std::fs::read_to_string(run_b.join("config.toml")).unwrap();
-    assert!(conf.contains("max_steps = 6"), "{conf}");
-    std::fs::write(
-        lone.join("config.toml"),
-        conf.replace("max_steps = 6", "max_steps = 7"),
-    )
-    .unwrap();
-    fails(&args, &["lone/config.toml", "train.max_steps"]);
+    let edited = |from: &str, to: &str, needle: &str| {
+        assert!(conf.contains(from), "{conf}");
+        std::fs::write(lone.join("config.toml"), conf.replace(from, to)).unwrap();
+        refused(&lone.join("best.bpk"), &["lone/config.toml", needle]);
+    };
+    edited("max_steps = 6", "max_steps = 7", "train.max_steps");
     // The small language encoder follows the evaluated run's activation: another is refused.
-    assert!(conf.contains("activation = \"gelu\""), "{conf}");
-    std::fs::write(
-        lone.join("config.toml"),
-        conf.replace("activation = \"gelu\"", "activation = \"relu\""),
-    )
-    .unwrap();
-    fails(&args, &["lone/config.toml", "model.activation"]);
-    std::fs::write(
-        lone.join("config.toml"),
-        conf.replace("local_layers = 0", "local_layers = 1"),
-    )
-    .unwrap();
-    fails(&args, &["lone/config.toml", "fine-scale branch"]);
-    let args = with(&dir.path().join("missing.bpk"));
-    let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    fails(&args, &["missing.bpk", "no such checkpoint"]);
+    edited(
+        "activation = \"gelu\"",
+        "activation = \"relu\"",
+        "model.activation",
+    );
+    edited("local_layers = 0", "local_layers = 1", "fine-scale branch");
+    refused(
+        &dir.path().join("missing.bpk"),
+        &["missing.bpk", "no such checkpoint"],
+    );
 }

@@ -428,17 +428,23 @@ fn move_export(run: &Path, dir: &Path) -> std::path::PathBuf {
     keep
 }
 
-/// `train --resume-from keep` into `out`, with `extra` flags.
-fn train_from_export(cfg: &str, out: &Path, keep: &Path, extra: &[&str]) {
-    let mut args = vec![
+/// `train --config cfg --out out --resume-from keep`.
+fn resume_from_args<'a>(cfg: &'a str, out: &'a Path, keep: &'a Path) -> Vec<&'a str> {
+    let (out, keep) = (s(out), s(keep));
+    vec![
         "train",
         "--config",
         cfg,
         "--out",
-        s(out),
+        out,
         "--resume-from",
-        s(keep),
-    ];
+        keep,
+    ]
+}
+
+/// `train --resume-from keep` into `out`, with `extra` flags.
+fn train_from_export(cfg: &str, out: &Path, keep: &Path, extra: &[&str]) {
+    let mut args = resume_from_args(cfg, out, keep);
     args.extend(extra);
     run_ok(&args);
 }
@@ -454,16 +460,7 @@ fn trained_iters(run: &Path) -> Vec<u64> {
 
 /// `train --resume-from keep` into `out` fails, naming each of `needles`.
 fn resume_from_fails(cfg: &str, out: &Path, keep: &Path, needles: &[&str]) {
-    let args = [
-        "train",
-        "--config",
-        cfg,
-        "--out",
-        s(out),
-        "--resume-from",
-        s(keep),
-    ];
-    fails(&args, needles);
+    fails(&resume_from_args(cfg, out, keep), needles);
 }
 
 /// A run continues on another machine from nothing but a copy of its `export/` folder: the

@@ -31,7 +31,7 @@ impl Looper<'_> {
         if fresh.is_empty() {
             return;
         }
-        let dim = self.dim;
+        let dim = self.map_dim();
         let encoded = self.language.as_ref().map(|_| {
             let refs: Vec<&Observation> = fresh.iter().map(|&k| &obs[k]).collect();
             let pb = panorama_batch(&refs, env.feature_dim(), self.x.device);

@@ -60,7 +60,7 @@ pub(crate) fn member_tokens(tokens: &[MapTokens], (off, w): (usize, usize)) -> V
 
 /// `n` panoramas encoded by every agent, side by side: `[n * 36, D_0 + D_1 + ...]` on the host.
 pub(crate) fn encode_panoramas(agents: &[&Agent], pb: &PanoramaBatch, n: usize) -> Vec<f32> {
-    let encoded: Vec<(usize, Vec<f32>)> = agents
+    let mut encoded: Vec<(usize, Vec<f32>)> = agents
         .iter()
         .map(|a| {
             let d = map_width(a);
@@ -68,7 +68,11 @@ pub(crate) fn encode_panoramas(agents: &[&Agent], pb: &PanoramaBatch, n: usize) 
             (d, host(v.reshape([n * VIEWS, d])))
         })
         .collect();
-    side_by_side(&encoded, n * VIEWS)
+    match encoded.len() {
+        // One agent (every training rollout): its views as they are.
+        1 => encoded.pop().map(|(_, v)| v).unwrap_or_default(),
+        _ => side_by_side(&encoded, n * VIEWS),
+    }
 }
 
 /// Rows of several `[rows, d_k]` matrices joined column-wise into `[rows, sum d_k]`.
@@ -83,14 +87,16 @@ fn side_by_side(parts: &[(usize, Vec<f32>)], rows: usize) -> Vec<f32> {
     out
 }
 
-/// The elementwise mean of equally long vectors.
-pub(crate) fn mean_of(parts: &[Vec<f32>]) -> Vec<f32> {
-    let k = parts.len() as f32;
-    let mut out = parts[0].clone();
-    for p in &parts[1..] {
-        for (o, v) in out.iter_mut().zip(p) {
-            *o += v;
+/// The elementwise mean of equally long slices (none: empty).
+pub(crate) fn mean_of<'a>(parts: impl IntoIterator<Item = &'a [f32]>) -> Vec<f32> {
+    let (mut out, mut k) = (Vec::new(), 0.0f32);
+    for p in parts {
+        if out.is_empty() {
+            out = p.to_vec();
+        } else {
+            out.iter_mut().zip(p).for_each(|(o, v)| *o += v);
         }
+        k += 1.0;
     }
     out.iter_mut().for_each(|o| *o /= k);
     out
@@ -121,6 +127,6 @@ mod tests {
         assert_eq!(m0[0].visual, vec![1., 2., 3., 4.]);
         assert_eq!(m1[0].visual, vec![9., 8.]);
         assert_eq!((m1[0].nodes.clone(), m1[0].current), (t.nodes, 1));
-        assert_eq!(mean_of(&[vec![1., 4.], vec![3., 0.]]), vec![2., 2.]);
+        assert_eq!(mean_of([&[1., 4.][..], &[3., 0.]]), vec![2., 2.]);
     }
 }

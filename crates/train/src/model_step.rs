@@ -84,20 +84,15 @@ impl Looper<'_> {
                 self.agent_outputs(a, l, rows, &own, objects, panoramas)
             })
             .collect();
-        let mean = |f: fn(&HostOutputs) -> &Vec<f32>| {
-            mean_of(&outs.iter().map(|o| f(o).clone()).collect::<Vec<_>>())
-        };
+        let mean = |f: fn(&HostOutputs) -> &[f32]| mean_of(outs.iter().map(f));
         Some(HostOutputs {
             width: outs[0].width,
             probs: mean(|o| &o.probs),
             p_explore: mean(|o| &o.p_explore),
             progress: mean(|o| &o.progress),
             objects: outs[0].objects.as_ref().map(|(w, _)| {
-                let logits: Vec<Vec<f32>> = outs
-                    .iter()
-                    .filter_map(|o| o.objects.as_ref().map(|(_, l)| l.clone()))
-                    .collect();
-                (*w, mean_of(&logits))
+                let logits = outs.iter().filter_map(|o| o.objects.as_ref());
+                (*w, mean_of(logits.map(|(_, l)| l.as_slice())))
             }),
         })
     }

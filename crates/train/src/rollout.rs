@@ -178,8 +178,7 @@ pub(crate) struct Looper<'a> {
     /// Each agent's columns of the map embeddings (the agent's, then the ensemble's;
     /// [`crate::ensemble`]).
     pub columns: Vec<(usize, usize)>,
-    /// Map width: the agent's `D`, or the members' side by side; and the step embeddings.
-    pub dim: usize,
+    /// The step embeddings of the agents.
     pub max_embed: usize,
     /// Each episode's instruction words for the grounding head's match (with
     /// [`RolloutOptions::words`]; else empty), parsed once per rollout.
@@ -243,7 +242,6 @@ pub fn rollout(x: RolloutInputs<'_>, env: &mut BatchEnv, rng: &mut ChaCha8Rng) -
         language,
         ensemble_language,
         words,
-        dim: columns.iter().map(|c| c.1).sum(),
         columns,
         max_embed: agents(&x)
             .map(|a| a.nodes.step.weight.val().dims()[0])
@@ -253,7 +251,7 @@ pub fn rollout(x: RolloutInputs<'_>, env: &mut BatchEnv, rng: &mut ChaCha8Rng) -
     let mut walks: Vec<Walk> = env
         .episodes()
         .iter()
-        .map(|e| Walk::new(e, looper.dim, x.opts.stop_rule))
+        .map(|e| Walk::new(e, looper.map_dim(), x.opts.stop_rule))
         .collect();
     let mut decisions = Vec::new();
     let mut panoramas = Vec::new();
@@ -298,6 +296,13 @@ pub fn rollout(x: RolloutInputs<'_>, env: &mut BatchEnv, rng: &mut ChaCha8Rng) -
         env.step(&actions)?;
     }
     Ok(finish(env, walks, decisions, panoramas, x.infos))
+}
+
+impl Looper<'_> {
+    /// Map width: the agent's `D`, or the members' side by side.
+    pub(crate) fn map_dim(&self) -> usize {
+        self.columns.iter().map(|c| c.1).sum()
+    }
 }
 
 /// The agent, then the ensemble's members.
