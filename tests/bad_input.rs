@@ -260,3 +260,97 @@ fn missing_data_dir_and_bad_arguments() {
         &["/nonexistent/p.json"],
     );
 }
+
+#[test]
+fn bad_configs_and_checkpoints_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "[train]\nlrr = 1\n").unwrap();
+    fails(&["train", "--config", s(&bad)], &["bad.toml", "lrr"]);
+    std::fs::write(&bad, "[train]\nbatch_size = \"eight\"\n").unwrap();
+    fails(&["train", "--config", s(&bad)], &["bad.toml", "batch_size"]);
+    std::fs::write(&bad, "[data]\nworld = \"dir\"\n").unwrap();
+    fails(
+        &[
+            "train",
+            "--config",
+            s(&bad),
+            "--data-dir",
+            "/nonexistent/data",
+        ],
+        &["/nonexistent/data", "does not exist"],
+    );
+    fails(&["train", "--config", s(&bad)], &["--data-dir"]);
+    // A split that does not exist: named, and no run folder is left behind.
+    let cfg0 = tiny_config(dir.path(), "");
+    let text = std::fs::read_to_string(&cfg0)
+        .unwrap()
+        .replace("[data]\n", "[data]\ntrain_split = \"nosuch\"\n");
+    std::fs::write(&bad, text).unwrap();
+    let never = dir.path().join("never-run");
+    fails(
+        &["train", "--config", s(&bad), "--out", s(&never)],
+        &["nosuch"],
+    );
+    assert!(!never.exists(), "a failed start leaves no run folder");
+    // A checkpoint of another architecture: one paragraph naming the fields, nothing written.
+    // With a data folder named (unused by the synthetic world), which the run must not keep.
+    let cfg = tiny_config(dir.path(), "");
+    let text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace("[data]\n", "[data]\ndir = \"/machine/specific\"\n");
+    std::fs::write(&cfg, text).unwrap();
+    let run_dir = dir.path().join("r");
+    run_ok(&[
+        "train",
+        "--config",
+        &cfg,
+        "--out",
+        s(&run_dir),
+        "--iters",
+        "2",
+    ]);
+    let other = dir.path().join("other.toml");
+    let text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace("cross_layers = 1", "cross_layers = 2");
+    std::fs::write(&other, text).unwrap();
+    let out = dir.path().join("never");
+    let err = fails(
+        &[
+            "eval",
+            "--config",
+            s(&other),
+            "--checkpoint",
+            s(&run_dir.join("iter-000002.bpk")),
+            "--out",
+            s(&out),
+        ],
+        &[
+            "agent.json",
+            "cross_layers is 1 in the weights, 2 in the config",
+            "config.toml",
+        ],
+    );
+    assert!(err.len() < 1500, "a paragraph, not a tensor list: {err}");
+    assert!(!out.join("eval.md").exists());
+    // A saved run config names no machine's data folder.
+    let saved = std::fs::read_to_string(run_dir.join("config.toml")).unwrap();
+    assert!(!saved.lines().any(|l| l.starts_with("dir =")), "{saved}");
+    // A wrong enum value names the key and the allowed values.
+    std::fs::write(&bad, "[data]\nfeatures = \"pixels\"\n").unwrap();
+    fails(
+        &["train", "--config", s(&bad)],
+        &["bad.toml", "features", "pixels", "objpos_named"],
+    );
+    fails(
+        &[
+            "eval",
+            "--config",
+            &cfg,
+            "--checkpoint",
+            s(&dir.path().join("none.bpk")),
+        ],
+        &["none.bpk"],
+    );
+}

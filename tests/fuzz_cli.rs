@@ -191,7 +191,7 @@ fn predictions_refused_by_score() {
     cli_rejects(&p, mutate_json, refused, &args);
 }
 
-/// The tiny run config of tests/train_cli.rs, with `extra` appended to `[data]`.
+/// The tiny run config of tests/common (`tiny_config`), with `extra` appended to `[data]`.
 fn tiny_config(path: &Path, extra: &str) {
     let tok = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/synth_tokenizer.json");
     let text = format!(

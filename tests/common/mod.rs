@@ -38,9 +38,14 @@ pub fn stderr(o: &Output) -> String {
 
 /// Asserts success and returns stdout.
 pub fn ok(args: &[&str]) -> String {
+    stdout(&run_ok(args))
+}
+
+/// Runs the binary, asserts it succeeded and returns its whole output.
+pub fn run_ok(args: &[&str]) -> Output {
     let o = run(args);
     assert!(o.status.success(), "{args:?} failed: {}", stderr(&o));
-    stdout(&o)
+    o
 }
 
 /// Asserts a clean failure: exit code 2, no panic, and every `needles` in stderr.
@@ -235,4 +240,15 @@ pub fn exploit_p(records: &[serde_json::Value]) -> Vec<f64> {
         .filter(|st| st["mode"] == "exploit")
         .map(|st| st["p_explore"].as_f64().unwrap())
         .collect()
+}
+
+/// Trains `cfg` into `a` in one go and into `b` stopped after 3 iterations and resumed; the
+/// two logs must agree.
+pub fn assert_resume_equals_uninterrupted(cfg: &str, a: &Path, b: &Path) {
+    run_ok(&["train", "--config", cfg, "--out", s(a)]);
+    run_ok(&["train", "--config", cfg, "--out", s(b), "--stop-after", "3"]);
+    let state = json(&std::fs::read_to_string(b.join("state.json")).unwrap());
+    assert_eq!(state["iter"], 3);
+    run_ok(&["train", "--config", cfg, "--out", s(b), "--resume"]);
+    assert_eq!(log_without_time(a), log_without_time(b));
 }
