@@ -213,6 +213,33 @@ fn the_ensemble_of_the_published_r2r_agents_reproduces_its_numbers() {
     );
 }
 
+/// The deep agent, its second seed (`checkpoints/experiments/r2r_match_deep_s1`, the run's
+/// selection) and the chain's agent as one ensemble (docs/RESULTS.md "A second seed"), at the
+/// members' gate and threshold.
+#[test]
+fn the_ensemble_with_the_deep_agents_second_seed_reproduces_its_numbers() {
+    published_reproduces_with(
+        "checkpoints/published/r2r_match_deep/run-config.toml",
+        "checkpoints/published/r2r_match_deep/agent.safetensors",
+        48,
+        &[
+            "--stop-threshold",
+            "0.2",
+            "--explore-gate",
+            "0.1",
+            "--ensemble",
+            "checkpoints/experiments/r2r_match_deep_s1/best.safetensors,\
+             checkpoints/published/r2r_match_envdrop_long2/agent.safetensors",
+        ],
+        &[
+            ("sr", 52.083333333333336),
+            ("spl", 40.52463051699),
+            ("ndtw", 50.29294848371948),
+            ("tl", 12.598478882380888),
+        ],
+    );
+}
+
 #[test]
 fn the_published_reverie_match_checkpoint_reproduces_its_numbers() {
     published_reproduces(
