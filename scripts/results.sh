@@ -390,18 +390,18 @@ done
 # A second seed of the deep recipe (docs/RESULTS.md "A second seed"): its selected
 # average on both splits, then ensembles with it on val_seen, and on val_unseen the one declared
 # before the run finished (deep + seed 1 + chain), which val_seen also picks.
-S1=checkpoints/experiments/r2r_match_deep_s1
-"$BIN" eval --config "$S1/run-config.toml" --data-dir "$DATA" --checkpoint "$S1/best.safetensors" \
+S1=checkpoints/published/r2r_match_deep_s1
+"$BIN" eval --config "$S1/run-config.toml" --data-dir "$DATA" --checkpoint "$S1/agent.safetensors" \
     --split val_seen,val_unseen --exploit spectral --explore-gate 0.1 --stop-threshold 0.2 \
-    --out "$OUT/seed1/best"
-for m in "$S1/best.safetensors" "$S1/best.safetensors,$C" "$S1/best.safetensors,$C,$FT/best.safetensors"; do
+    --out "$OUT/seed1/alone"
+for m in "$S1/agent.safetensors" "$S1/agent.safetensors,$C" "$S1/agent.safetensors,$C,$FT/best.safetensors"; do
     "$BIN" eval "${ENS[@]}" --checkpoint "$D/agent.safetensors" --ensemble "$m" --split val_seen \
         --exploit spectral --stop-threshold 0.2 --out "$OUT/seed1/deep+$(echo "$m" | tr '/,' '_+')"
 done
-"$BIN" eval "${ENS[@]}" --checkpoint "$S1/best.safetensors" --ensemble "$C" --split val_seen \
+"$BIN" eval "${ENS[@]}" --checkpoint "$S1/agent.safetensors" --ensemble "$C" --split val_seen \
     --exploit spectral --stop-threshold 0.2 --out "$OUT/seed1/s1+chain"
 # val_seen picks the declared one (deep + seed 1 + chain); the two deep seeds alone beside it.
-for m in "$S1/best.safetensors,$C" "$S1/best.safetensors"; do
+for m in "$S1/agent.safetensors,$C" "$S1/agent.safetensors"; do
     "$BIN" eval "${ENS[@]}" --checkpoint "$D/agent.safetensors" --ensemble "$m" --split val_unseen \
         --exploit spectral --stop-threshold 0.2 --out "$OUT/seed1/unseen.deep+$(echo "$m" | tr '/,' '_+')"
 done

@@ -213,7 +213,25 @@ fn the_ensemble_of_the_published_r2r_agents_reproduces_its_numbers() {
     );
 }
 
-/// The deep agent, its second seed (`checkpoints/experiments/r2r_match_deep_s1`, the run's
+/// `configs/r2r_match_deep_s1.toml`, the deep recipe with seed 1 (docs/RESULTS.md "A second
+/// seed"): its selection, the average at 16,000, at the deep agent's gate and threshold.
+#[test]
+fn the_published_r2r_match_deep_s1_checkpoint_reproduces_its_numbers() {
+    published_reproduces_with(
+        "checkpoints/published/r2r_match_deep_s1/run-config.toml",
+        "checkpoints/published/r2r_match_deep_s1/agent.safetensors",
+        48,
+        &["--stop-threshold", "0.2", "--explore-gate", "0.1"],
+        &[
+            ("sr", 52.083333333333336),
+            ("spl", 40.7621494880726),
+            ("ndtw", 47.68015493025889),
+            ("tl", 16.27888222934181),
+        ],
+    );
+}
+
+/// The deep agent, its second seed (`checkpoints/published/r2r_match_deep_s1`, the run's
 /// selection) and the chain's agent as one ensemble (docs/RESULTS.md "A second seed"), at the
 /// members' gate and threshold.
 #[test]
@@ -228,7 +246,7 @@ fn the_ensemble_with_the_deep_agents_second_seed_reproduces_its_numbers() {
             "--explore-gate",
             "0.1",
             "--ensemble",
-            "checkpoints/experiments/r2r_match_deep_s1/best.safetensors,\
+            "checkpoints/published/r2r_match_deep_s1/agent.safetensors,\
              checkpoints/published/r2r_match_envdrop_long2/agent.safetensors",
         ],
         &[
