@@ -192,18 +192,8 @@ fn the_published_r2r_match_deep_checkpoint_reproduces_its_numbers() {
 /// with the chain's, their decisions averaged, at the members' gate and threshold.
 #[test]
 fn the_ensemble_of_the_published_r2r_agents_reproduces_its_numbers() {
-    published_reproduces_with(
-        "checkpoints/published/r2r_match_deep/run-config.toml",
-        "checkpoints/published/r2r_match_deep/agent.safetensors",
-        48,
-        &[
-            "--stop-threshold",
-            "0.2",
-            "--explore-gate",
-            "0.1",
-            "--ensemble",
-            "checkpoints/published/r2r_match_envdrop_long2/agent.safetensors",
-        ],
+    deep_ensemble_reproduces(
+        "checkpoints/published/r2r_match_envdrop_long2/agent.safetensors",
         &[
             ("sr", 54.166666666666664),
             ("spl", 44.631726099007466),
@@ -236,19 +226,9 @@ fn the_published_r2r_match_deep_s1_checkpoint_reproduces_its_numbers() {
 /// members' gate and threshold.
 #[test]
 fn the_ensemble_with_the_deep_agents_second_seed_reproduces_its_numbers() {
-    published_reproduces_with(
-        "checkpoints/published/r2r_match_deep/run-config.toml",
-        "checkpoints/published/r2r_match_deep/agent.safetensors",
-        48,
-        &[
-            "--stop-threshold",
-            "0.2",
-            "--explore-gate",
-            "0.1",
-            "--ensemble",
-            "checkpoints/published/r2r_match_deep_s1/agent.safetensors,\
-             checkpoints/published/r2r_match_envdrop_long2/agent.safetensors",
-        ],
+    deep_ensemble_reproduces(
+        "checkpoints/published/r2r_match_deep_s1/agent.safetensors,\
+         checkpoints/published/r2r_match_envdrop_long2/agent.safetensors",
         &[
             ("sr", 52.083333333333336),
             ("spl", 40.52463051699),
@@ -316,6 +296,25 @@ fn the_published_reverie_match_ema_checkpoint_reproduces_its_numbers() {
 /// the metrics measured when it was published (docs/RESULTS.md).
 fn published_reproduces(config: &str, checkpoint: &str, limit: usize, want: &[(&str, f64)]) {
     published_reproduces_with(config, checkpoint, limit, &[], want);
+}
+
+/// The published deep agent with `members` (`--ensemble`), at the members' gate (0.1) and
+/// threshold (0.2), on 48 val_unseen episodes.
+fn deep_ensemble_reproduces(members: &str, want: &[(&str, f64)]) {
+    published_reproduces_with(
+        "checkpoints/published/r2r_match_deep/run-config.toml",
+        "checkpoints/published/r2r_match_deep/agent.safetensors",
+        48,
+        &[
+            "--stop-threshold",
+            "0.2",
+            "--explore-gate",
+            "0.1",
+            "--ensemble",
+            members,
+        ],
+        want,
+    );
 }
 
 /// [`published_reproduces`] with `extra` eval flags.
