@@ -398,7 +398,8 @@ for m in "$S1/agent.safetensors" "$S1/agent.safetensors,$C" "$S1/agent.safetenso
     "$BIN" eval "${ENS[@]}" --checkpoint "$D/agent.safetensors" --ensemble "$m" --split val_seen \
         --exploit spectral --stop-threshold 0.2 --out "$OUT/seed1/deep+$(echo "$m" | tr '/,' '_+')"
 done
-"$BIN" eval "${ENS[@]}" --checkpoint "$S1/agent.safetensors" --ensemble "$C" --split val_seen \
+"$BIN" eval --config "$S1/run-config.toml" --data-dir "$DATA" --explore-gate 0.1 \
+    --checkpoint "$S1/agent.safetensors" --ensemble "$C" --split val_seen \
     --exploit spectral --stop-threshold 0.2 --out "$OUT/seed1/s1+chain"
 # val_seen picks the declared one (deep + seed 1 + chain); the two deep seeds alone beside it.
 for m in "$S1/agent.safetensors,$C" "$S1/agent.safetensors"; do

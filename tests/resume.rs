@@ -52,6 +52,17 @@ fn resume_refuses_other_language_layers_learning() {
     run_ok(&["train", "--config", &cfg, "--out", s(&run_dir), "--resume"]);
 }
 
+/// Trains `cfg` into `a` in one go and into `b` stopped after 3 iterations and resumed; the
+/// two logs must agree.
+fn assert_resume_equals_uninterrupted(cfg: &str, a: &Path, b: &Path) {
+    run_ok(&["train", "--config", cfg, "--out", s(a)]);
+    run_ok(&["train", "--config", cfg, "--out", s(b), "--stop-after", "3"]);
+    let state = json(&std::fs::read_to_string(b.join("state.json")).unwrap());
+    assert_eq!(state["iter"], 3);
+    run_ok(&["train", "--config", cfg, "--out", s(b), "--resume"]);
+    assert_eq!(log_without_time(a), log_without_time(b));
+}
+
 #[test]
 fn resume_equals_uninterrupted() {
     let dir = tempfile::tempdir().unwrap();

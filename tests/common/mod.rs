@@ -241,14 +241,3 @@ pub fn exploit_p(records: &[serde_json::Value]) -> Vec<f64> {
         .map(|st| st["p_explore"].as_f64().unwrap())
         .collect()
 }
-
-/// Trains `cfg` into `a` in one go and into `b` stopped after 3 iterations and resumed; the
-/// two logs must agree.
-pub fn assert_resume_equals_uninterrupted(cfg: &str, a: &Path, b: &Path) {
-    run_ok(&["train", "--config", cfg, "--out", s(a)]);
-    run_ok(&["train", "--config", cfg, "--out", s(b), "--stop-after", "3"]);
-    let state = json(&std::fs::read_to_string(b.join("state.json")).unwrap());
-    assert_eq!(state["iter"], 3);
-    run_ok(&["train", "--config", cfg, "--out", s(b), "--resume"]);
-    assert_eq!(log_without_time(a), log_without_time(b));
-}
