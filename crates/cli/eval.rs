@@ -2,7 +2,6 @@
 //! Table 3 layout), and the blindness check (`--blind`: the same with zeroed view features).
 
 use crate::blindness;
-use crate::ensemble::Members;
 use crate::eval_run::EvalRun;
 use crate::eval_table::eval_table;
 use crate::run::{comma_paths, load_config, open_setup, ConfigArgs};
@@ -169,7 +168,7 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     let device = setup.config.model.device.device(false);
     let agent = load_agent(&setup, &device, &a.checkpoint)
         .with_context(|| format!("loading {}", a.checkpoint.display()))?;
-    let members = Members::load(&setup, &device, a.ensemble.as_deref())?;
+    let members = crate::ensemble::load(&setup, &device, a.ensemble.as_deref())?;
     let ensemble = members.members();
     let out = a
         .out

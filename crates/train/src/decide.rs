@@ -3,6 +3,7 @@
 //! (teacher, sample or argmax) as a [`Choice`], which the episode's [`Walk`] applies. The
 //! decision's inputs and labels are recorded for the batched training pass.
 
+use crate::ensemble::member_tokens;
 use crate::error::Result;
 use crate::expert::teacher_token;
 use crate::exploit::{local_goal, ExploitPolicy, GoalContext};
@@ -65,6 +66,9 @@ impl Looper<'_> {
                 ground_row(walk, objs, logits, here, info)
             });
             let (p_explore, progress, probs) = (out.p_explore, out.progress, out.probs);
+            if let Some(soft) = out.soft {
+                step.soft.push(soft.to_vec());
+            }
             let p_stop = probs.first().copied().unwrap_or(0.0);
             walk.note_scores(NodeScore {
                 node: here,
@@ -101,7 +105,11 @@ impl Looper<'_> {
             step.words.push(info.tokens.len());
             step.object_target.push(object_target);
         }
-        step.tokens = tokens;
+        // The batched pass of training reads the agent's own columns of the map.
+        step.tokens = match self.x.teachers.is_empty() {
+            true => tokens,
+            false => member_tokens(&tokens, self.columns[0]),
+        };
         step.objects = objects;
         Ok(step)
     }

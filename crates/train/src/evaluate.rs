@@ -104,6 +104,7 @@ impl Evaluator<'_> {
         let x = RolloutInputs {
             agent: self.agent,
             ensemble: self.ensemble,
+            teachers: &[],
             infos,
             spectra: &s.spectra,
             language: self.language,

@@ -4,6 +4,7 @@
 //! decision ([`crate::replay`]); their objective, normalised by the whole batch so that the
 //! shards add up. The rollouts decide without dropout; the batched pass trains with it.
 
+use crate::ensemble::Member;
 use crate::error::{Result, TrainError};
 use crate::grounding::TokenParts;
 use crate::language::WordCache;
@@ -15,6 +16,7 @@ use crate::rollout::{rollout, Drive, Rollout, RolloutInputs, RolloutOptions};
 use crate::setup::{EpisodeInfo, Setup};
 use crate::trainer::derived_seed;
 use crate::walk::StopRule;
+use crate::workers::Reads;
 use burn::prelude::*;
 use me_env::batch::BatchEnv;
 use me_env::episode::SUCCESS_RADIUS;
@@ -56,7 +58,7 @@ pub fn worker_seed(seed: u64, what: &str, it: usize, worker: usize) -> u64 {
 pub fn iteration(
     setup: &Setup,
     agent: &Agent,
-    language: &WordCache,
+    reads: Reads,
     shard: &Shard,
     it: usize,
     device: &Device,
@@ -66,7 +68,8 @@ pub fn iteration(
         setup,
         agent,
         forward: agent.valid(),
-        language,
+        language: reads.language,
+        teachers: reads.teachers,
         shard,
         device,
         inner: device.clone().without_autodiff(),
@@ -112,14 +115,17 @@ struct ShardRun<'a> {
     /// The same parameters without a tape, for the rollouts (on `inner`).
     forward: Agent,
     language: &'a WordCache,
+    /// Distillation teachers (forward-only, on `inner`): watched in the sampled rollout.
+    teachers: &'a [Member<'a>],
     shard: &'a Shard<'a>,
     device: &'a Device,
     inner: Device,
 }
 
 impl ShardRun<'_> {
-    /// One forward-only rollout of the shard's episodes.
-    fn rollout(&self, drive: Drive, rng: &mut ChaCha8Rng) -> Result<Rollout> {
+    /// One forward-only rollout of the shard's episodes; `watched`: the distillation teachers
+    /// watch it (DAgger's sampled rollout).
+    fn rollout(&self, drive: Drive, watched: bool, rng: &mut ChaCha8Rng) -> Result<Rollout> {
         let (s, t) = (self.setup, &self.setup.config.train);
         let mut env = BatchEnv::new(
             s.loaded.world.clone(),
@@ -129,6 +135,7 @@ impl ShardRun<'_> {
         let x = RolloutInputs {
             agent: &self.forward,
             ensemble: &[],
+            teachers: if watched { self.teachers } else { &[] },
             infos: self.shard.infos,
             spectra: &s.spectra,
             language: self.language,
@@ -188,9 +195,9 @@ impl ShardRun<'_> {
     fn dagger(&self, it: usize, rng: &mut ChaCha8Rng) -> Result<(Objective, Vec<Rollout>)> {
         let t = &self.setup.config.train;
         let (b, d0) = (self.shard.batch, self.start_distances());
-        let mut rolled = vec![self.rollout(Drive::Teacher { detour: t.detour }, rng)?];
+        let mut rolled = vec![self.rollout(Drive::Teacher { detour: t.detour }, false, rng)?];
         if t.student_weight > 0.0 && it >= t.student_from {
-            rolled.push(self.rollout(Drive::Sample, rng)?);
+            rolled.push(self.rollout(Drive::Sample, true, rng)?);
         }
         let outs = self.replay(&rolled.iter().collect::<Vec<_>>());
         let teacher = dagger_objective(&rolled[0], &outs[0], &t.loss, &d0, b, self.device);
@@ -231,9 +238,9 @@ impl ShardRun<'_> {
     fn a2c(&self, actor: f64, rng: &mut ChaCha8Rng) -> Result<(Objective, Vec<Rollout>, A2cLog)> {
         let t = &self.setup.config.train;
         let (b, d0) = (self.shard.batch, self.start_distances());
-        let mut rolled = vec![self.rollout(Drive::Sample, rng)?];
+        let mut rolled = vec![self.rollout(Drive::Sample, false, rng)?];
         if t.ml_weight > 0.0 {
-            rolled.push(self.rollout(Drive::Teacher { detour: t.detour }, rng)?);
+            rolled.push(self.rollout(Drive::Teacher { detour: t.detour }, false, rng)?);
         }
         let rules: Vec<_> = self.shard.eps.iter().map(|e| e.rule).collect();
         let ndtw = match t.a2c_reward {

@@ -42,6 +42,7 @@ pub mod local_views;
 pub mod log;
 pub mod losses;
 pub mod map;
+pub mod members;
 pub mod model_step;
 pub mod object_names;
 pub mod objective;

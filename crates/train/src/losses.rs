@@ -28,6 +28,14 @@ pub fn weighted_imitation_loss(
     (target_log_probs(logits, targets) * weights).sum().neg()
 }
 
+/// `L_KD`: the cross-entropy `-sum_j q_j log p_j` of each row of `logits` `[R, N]` against
+/// target probabilities `q` `[R, N]` (a teacher's; Hinton et al. 2015, at temperature 1),
+/// summed over the rows (the caller normalises). It differs from the KL divergence by the
+/// teachers' entropy, which has no gradient. Masked tokens carry finite logits and `q = 0`.
+pub fn distillation_loss(logits: Tensor<2>, q: Tensor<2>) -> Tensor<1> {
+    (log_softmax(logits, 1) * q).sum().neg()
+}
+
 /// `L_mode`: binary cross-entropy of `P_explore` `[B]` against `gt` `[B]` (1 on the
 /// ground-truth path, else 0).
 pub fn mode_loss(p_explore: Tensor<1>, gt: Tensor<1>) -> Tensor<1> {
@@ -112,6 +120,23 @@ mod tests {
         assert!((scalar(mse) - 0.125).abs() < 1e-6);
         assert_eq!(progress_target(3.0, 12.0), 0.75);
         assert_eq!(progress_target(20.0, 12.0), 0.0);
+    }
+
+    #[test]
+    fn the_distillation_loss_is_the_cross_entropy_against_soft_targets() {
+        let d = dev();
+        // Row 0: p = (1/4, 3/4) against q = (1/2, 1/2); row 1: p = (1/2, 1/2) against a
+        // one-hot q, where it equals L_IL's cross-entropy.
+        let logits = Tensor::<2>::from_floats([[0.0, 3.0f32.ln()], [0.0, 0.0]], &d);
+        let q = Tensor::<2>::from_floats([[0.5, 0.5], [0.0, 1.0]], &d);
+        let row0 = -(0.5 * 0.25f64.ln() + 0.5 * 0.75f64.ln());
+        let want = row0 + 2.0f64.ln();
+        assert!((scalar(distillation_loss(logits, q)) - want).abs() < 1e-5);
+        // A masked token (`masked_logits` fills -2e4) with q = 0 adds nothing, and stays
+        // finite.
+        let masked = Tensor::<2>::from_floats([[0.0, 0.0, -2e4]], &d);
+        let q = Tensor::<2>::from_floats([[0.5, 0.5, 0.0]], &d);
+        assert!((scalar(distillation_loss(masked, q)) - 2.0f64.ln()).abs() < 1e-5);
     }
 
     #[test]

@@ -21,6 +21,8 @@ pub(crate) struct HostOutputs {
     pub progress: Vec<f32>,
     /// `[R, O]` object logits and `O`, with grounding.
     pub objects: Option<(usize, Vec<f32>)>,
+    /// `[R, N]` the distillation teachers' mean exploration probabilities, with teachers.
+    pub soft: Option<Vec<f32>>,
 }
 
 /// One row's share of [`HostOutputs`]; the teacher's rows (no model step) explore with no
@@ -32,6 +34,8 @@ pub(crate) struct RowOutputs<'a> {
     pub progress: f32,
     /// Over the `O` object slots, with grounding.
     pub objects: Option<&'a [f32]>,
+    /// The teachers' probabilities over the row's tokens, with teachers.
+    pub soft: Option<&'a [f32]>,
 }
 
 impl<'a> RowOutputs<'a> {
@@ -43,12 +47,14 @@ impl<'a> RowOutputs<'a> {
                 p_explore: 1.0,
                 progress: 0.0,
                 objects: None,
+                soft: None,
             },
             Some(h) => RowOutputs {
                 probs: &h.probs[r * h.width..r * h.width + n],
                 p_explore: h.p_explore[r],
                 progress: h.progress[r],
                 objects: h.objects.as_ref().map(|(w, l)| &l[r * w..(r + 1) * w]),
+                soft: h.soft.as_ref().map(|s| &s[r * h.width..r * h.width + n]),
             },
         }
     }
@@ -57,7 +63,8 @@ impl<'a> RowOutputs<'a> {
 impl Looper<'_> {
     /// The forward-only step of the deciding rows (`None` when the teacher drives); with an
     /// ensemble, the mean of its members' probabilities, `P_explore`, progress and object
-    /// logits, each member reading its own columns of the map ([`crate::ensemble`]).
+    /// logits, each member reading its own columns of the map ([`crate::ensemble`]); with
+    /// distillation teachers, their mean probabilities beside it as [`HostOutputs::soft`].
     pub(crate) fn model_outputs(
         &self,
         rows: &[usize],
@@ -67,34 +74,26 @@ impl Looper<'_> {
     ) -> Option<HostOutputs> {
         let language = self.language.as_ref()?;
         let agent = self.x.agent;
-        if self.x.ensemble.is_empty() {
+        if self.columns.len() == 1 {
             return Some(self.agent_outputs(agent, language, rows, tokens, objects, panoramas));
         }
+        let members = self.x.ensemble.iter().chain(self.x.teachers);
         let members = std::iter::once((agent, language)).chain(
-            self.x
-                .ensemble
-                .iter()
+            members
                 .zip(&self.ensemble_language)
                 .map(|(m, l)| (m.agent, l)),
         );
-        let outs: Vec<HostOutputs> = members
+        let mut outs: Vec<HostOutputs> = members
             .zip(&self.columns)
             .map(|((a, l), &c)| {
                 let own = member_tokens(tokens, c);
                 self.agent_outputs(a, l, rows, &own, objects, panoramas)
             })
             .collect();
-        let mean = |f: fn(&HostOutputs) -> &[f32]| mean_of(outs.iter().map(f));
-        Some(HostOutputs {
-            width: outs[0].width,
-            probs: mean(|o| &o.probs),
-            p_explore: mean(|o| &o.p_explore),
-            progress: mean(|o| &o.progress),
-            objects: outs[0].objects.as_ref().map(|(w, _)| {
-                let logits = outs.iter().filter_map(|o| o.objects.as_ref());
-                (*w, mean_of(logits.map(|(_, l)| l.as_slice())))
-            }),
-        })
+        let teachers = outs.split_off(1 + self.x.ensemble.len());
+        let mut out = mean_outputs(&outs);
+        out.soft = (!teachers.is_empty()).then(|| mean_of(teachers.iter().map(|o| &o.probs[..])));
+        Some(out)
     }
 
     /// One agent's forward-only step, on tokens of its own map width.
@@ -129,6 +128,23 @@ impl Looper<'_> {
             p_explore: host(out.p_explore()),
             progress: host(out.progress.clone()),
             objects: out.object_logits.map(|o| (o.dims()[1], host(o))),
+            soft: None,
         }
+    }
+}
+
+/// The elementwise mean of agents' outputs at the same decision (one agent: its own).
+fn mean_outputs(outs: &[HostOutputs]) -> HostOutputs {
+    let mean = |f: fn(&HostOutputs) -> &[f32]| mean_of(outs.iter().map(f));
+    HostOutputs {
+        width: outs[0].width,
+        probs: mean(|o| &o.probs),
+        p_explore: mean(|o| &o.p_explore),
+        progress: mean(|o| &o.progress),
+        objects: outs[0].objects.as_ref().map(|(w, _)| {
+            let logits = outs.iter().filter_map(|o| o.objects.as_ref());
+            (*w, mean_of(logits.map(|(_, l)| l.as_slice())))
+        }),
+        soft: None,
     }
 }

@@ -113,6 +113,9 @@ pub struct DecisionStep {
     /// Index of the target object among the row's object tokens, at a goal that shows it
     /// (the `L_OG` label).
     pub object_target: Vec<Option<usize>>,
+    /// The distillation teachers' mean exploration probabilities of each row, over its
+    /// tokens (the `L_KD` targets; empty without [`RolloutInputs::teachers`]).
+    pub soft: Vec<Vec<f32>>,
 }
 
 impl DecisionStep {
@@ -173,10 +176,11 @@ pub struct Rollout {
 pub(crate) struct Looper<'a> {
     pub x: RolloutInputs<'a>,
     pub language: Option<LanguageCache>,
-    /// The same for each of [`RolloutInputs::ensemble`] (empty without the model).
+    /// The same for each of [`RolloutInputs::ensemble`], then of [`RolloutInputs::teachers`]
+    /// (empty without the model).
     pub ensemble_language: Vec<LanguageCache>,
-    /// Each agent's columns of the map embeddings (the agent's, then the ensemble's;
-    /// [`crate::ensemble`]).
+    /// Each agent's columns of the map embeddings (the agent's, the ensemble's, then the
+    /// teachers'; [`crate::ensemble`]).
     pub columns: Vec<(usize, usize)>,
     /// The step embeddings of the agents.
     pub max_embed: usize,
@@ -193,6 +197,10 @@ pub struct RolloutInputs<'a> {
     /// More agents whose outputs are averaged with `agent`'s at every decision (evaluation's
     /// `--ensemble`; empty for one agent).
     pub ensemble: &'a [Member<'a>],
+    /// Agents that only watch (training's `train.distill_from`): at every decision their mean
+    /// exploration probabilities are recorded as [`DecisionStep::soft`], and nothing they
+    /// output steers the walk. Each reads its own columns of the map, as a member does.
+    pub teachers: &'a [Member<'a>],
     pub infos: &'a [EpisodeInfo],
     pub spectra: &'a NodeSpectra,
     pub language: &'a WordCache,
@@ -207,9 +215,10 @@ pub struct RolloutInputs<'a> {
 pub fn rollout(x: RolloutInputs<'_>, env: &mut BatchEnv, rng: &mut ChaCha8Rng) -> Result<Rollout> {
     let b = env.len();
     let agent = x.agent;
-    if !x.ensemble.is_empty() && agents(&x).any(|a| a.local.is_some()) {
+    if agents(&x).count() > 1 && agents(&x).any(|a| a.local.is_some()) {
         return Err(TrainError::Invalid(
-            "an ensemble of agents with the fine-scale branch (model.local_layers) is not supported"
+            "an ensemble of agents, or distillation teachers, with the fine-scale branch \
+             (model.local_layers) is not supported"
                 .into(),
         ));
     }
@@ -224,6 +233,7 @@ pub fn rollout(x: RolloutInputs<'_>, env: &mut BatchEnv, rng: &mut ChaCha8Rng) -
         true => x
             .ensemble
             .iter()
+            .chain(x.teachers)
             .map(|m| prepare(m.agent, m.language))
             .collect(),
         false => Vec::new(),
@@ -305,9 +315,10 @@ impl Looper<'_> {
     }
 }
 
-/// The agent, then the ensemble's members.
+/// The agent, then the ensemble's members, then the teachers.
 pub(crate) fn agents<'a>(x: &RolloutInputs<'a>) -> impl Iterator<Item = &'a Agent> {
-    std::iter::once(x.agent).chain(x.ensemble.iter().map(|m| m.agent))
+    let members = x.ensemble.iter().chain(x.teachers);
+    std::iter::once(x.agent).chain(members.map(|m| m.agent))
 }
 
 /// The rollout's end: final distances, the object named where each episode ended (or none),

@@ -20,10 +20,11 @@ use crate::evaluate::eval_subset;
 use crate::language::WordCache;
 pub use crate::loading::{architecture_mismatch, initial_agent, load_agent, load_any};
 use crate::log::{IterationLog, ValidationLog};
+use crate::members::distillation_teachers;
 use crate::optim::{clip_global_norm, learning_rate, take_grads};
 use crate::setup::{EpisodeInfo, Setup};
 use crate::validation::{keep_best, validate};
-use crate::workers::batch_gradients;
+use crate::workers::{batch_gradients, Reads};
 use burn::optim::{AdamWConfig, ModuleOptimizer};
 use burn::prelude::Device;
 use me_env::baselines::id_hash;
@@ -206,7 +207,7 @@ fn update(
     setup: &Setup,
     agent: Agent,
     optim: &mut ModuleOptimizer,
-    language: &WordCache,
+    reads: Reads,
     batch: (&[Episode], &[EpisodeInfo]),
     it: usize,
     device: &Device,
@@ -215,7 +216,7 @@ fn update(
     let t0 = Instant::now();
     device.seed(derived_seed(setup.config.seed, "burn", it));
     let (loss, mut grads, shard) =
-        batch_gradients(setup, &agent, language, batch.0, batch.1, it, device)?;
+        batch_gradients(setup, &agent, reads, batch.0, batch.1, it, device)?;
     if !loss.is_finite() {
         return Err(TrainError::Invalid(format!(
             "iteration {}: the loss is {loss}; lower train.lr",
@@ -285,6 +286,8 @@ pub fn train(
     let device = c.model.device.device(true);
     device.seed(c.seed);
     let mut agent = initial_agent(setup, &device)?;
+    let teachers = distillation_teachers(setup, &device)?;
+    let teachers = teachers.members();
     let run = RunDir::new(&t.out)?;
     let (mut optim, mut state) = open_run(&run, setup, &mut agent, start)?;
     let mut ema = (t.ema_decay > 0.0)
@@ -332,7 +335,10 @@ pub fn train(
             setup,
             agent,
             &mut optim,
-            language,
+            Reads {
+                language,
+                teachers: &teachers,
+            },
             (&eps, &infos),
             it,
             &device,

@@ -5,6 +5,7 @@
 //! Every term is normalised by the whole batch, so the sum is the batch's objective; the
 //! workers' sampling and dropout masks come from seeds of (`seed`, iteration, worker).
 
+use crate::ensemble::Member;
 use crate::error::Result;
 use crate::iteration::{iteration, worker_seed, Shard};
 use crate::language::WordCache;
@@ -18,18 +19,27 @@ use me_env::Episode;
 use me_model::dropout::seed_dropout;
 use me_model::Agent;
 
+/// What the agent of an iteration reads besides its own weights: its instruction cache and
+/// the teachers it is distilled from (`train.distill_from`; forward-only, shared by the
+/// workers).
+#[derive(Clone, Copy)]
+pub struct Reads<'a> {
+    pub language: &'a WordCache,
+    pub teachers: &'a [Member<'a>],
+}
+
 /// A shard's rollouts, objective and gradients on its own thread's copy of the agent: the
 /// loss, the gradients by parameter and the log of the shard.
 fn shard_gradients(
     setup: &Setup,
     agent: &Agent,
-    language: &WordCache,
+    reads: Reads,
     shard: &Shard,
     it: usize,
     device: &Device,
 ) -> Result<(f32, GradientsParams, ShardLog)> {
     seed_dropout(worker_seed(setup.config.seed, "dropout", it, shard.worker));
-    let (objective, log) = iteration(setup, agent, language, shard, it, device)?;
+    let (objective, log) = iteration(setup, agent, reads, shard, it, device)?;
     let loss = objective.total.clone().into_scalar::<f32>();
     let grads = GradientsParams::from_grads(objective.total.backward(), agent);
     Ok((loss, grads, log))
@@ -51,7 +61,7 @@ pub fn worker_copy<M: Module>(module: &M) -> M {
 pub fn batch_gradients(
     setup: &Setup,
     agent: &Agent,
-    language: &WordCache,
+    reads: Reads,
     eps: &[Episode],
     infos: &[EpisodeInfo],
     it: usize,
@@ -72,7 +82,7 @@ pub fn batch_gradients(
         .filter(|s| !s.eps.is_empty())
         .collect();
     if shards.len() == 1 {
-        let (loss, grads, log) = shard_gradients(setup, agent, language, &shards[0], it, device)?;
+        let (loss, grads, log) = shard_gradients(setup, agent, reads, &shards[0], it, device)?;
         return Ok((
             loss,
             grads,
@@ -81,7 +91,7 @@ pub fn batch_gradients(
     }
     let copies: Vec<Agent> = shards.iter().map(|_| worker_copy(agent)).collect();
     let results = on_workers(shards.len(), |w| {
-        shard_gradients(setup, &copies[w], language, &shards[w], it, device)
+        shard_gradients(setup, &copies[w], reads, &shards[w], it, device)
     });
     let mut acc = GradientsAccumulator::<Agent>::new();
     let (mut loss, mut logs) = (0.0, Vec::new());

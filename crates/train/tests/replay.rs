@@ -181,6 +181,7 @@ fn batched_equals_step_by_step(setup: Setup) {
     let x = RolloutInputs {
         agent: &forward,
         ensemble: &[],
+        teachers: &[],
         infos: &infos,
         spectra: &setup.spectra,
         language: &language,

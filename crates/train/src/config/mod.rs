@@ -210,6 +210,15 @@ impl RunConfig {
             return Err("train.ml_weight and train.gamma must lie in [0, 1]".into());
         }
         t.loss.validate("train.loss")?;
+        let no_student = t.student_weight == 0.0 || t.student_from >= t.iters;
+        if !t.distill_from.is_empty() && (no_student || t.a2c_iters > 0) {
+            return Err(
+                "train.distill_from distils at the decisions of DAgger's sampled student rollout: \
+                 it needs train.student_weight > 0, train.student_from below train.iters and no \
+                 A2C (train.a2c_iters = 0)"
+                    .into(),
+            );
+        }
         self.speaker.validate()?;
         if let Some(w) = &t.student_loss {
             w.validate("train.student_loss")?;

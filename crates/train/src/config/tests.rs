@@ -32,6 +32,19 @@ fn defaults_and_overrides() {
         ("[train.student_loss]\nil = -0.5\n", "train.student_loss.il"),
         ("[train]\nexplore_gate = nan\n", "train.explore_gate"),
         ("[train]\nexplore_gate = 1.5\n", "train.explore_gate"),
+        ("[train.loss]\ndistill = -1.0\n", "train.loss.distill"),
+        (
+            "[train]\ndistill_from = [\"t.safetensors\"]\nstudent_weight = 0.0\n",
+            "train.distill_from",
+        ),
+        (
+            "[train]\ndistill_from = [\"t.safetensors\"]\na2c_iters = 10\n",
+            "train.distill_from",
+        ),
+        (
+            "[train]\ndistill_from = [\"t.safetensors\"]\niters = 10\nstudent_from = 10\n",
+            "train.distill_from",
+        ),
     ] {
         let e = parse(text).unwrap_err().to_string();
         assert!(e.contains(key), "{text}: {e}");

@@ -21,6 +21,10 @@ pub struct LossWeights {
     /// stop token shares one softmax with every frontier node.
     pub il_stop: f64,
     pub og: f64,
+    /// `L_KD`: cross-entropy of the exploration logits against the mean probabilities of the
+    /// `train.distill_from` teachers at the same decision (knowledge distillation, Hinton et
+    /// al. 2015); only the sampled rollout's decisions carry those targets.
+    pub distill: f64,
 }
 
 /// Algorithm 1's mode gate as the paper sets it (Sec. 3.2): exploit where `P_explore < 0.5`.
@@ -114,6 +118,11 @@ pub struct TrainConfig {
     /// Weights to start from (`.bpk` of a run or exported `.safetensors`), e.g. the DAgger
     /// checkpoint that A2C finetunes.
     pub init: Option<PathBuf>,
+    /// Teachers to distil (`L_KD`, weighted `loss.distill`): exported or run weights, each with
+    /// the run config beside it, read forward-only at every decision of the sampled student
+    /// rollout; their mean exploration probabilities are the targets. An ensemble's gain then
+    /// lives in one agent, at one forward pass per decision.
+    pub distill_from: Vec<PathBuf>,
     /// Checkpoint (and evaluate the val splits) every this many iterations.
     pub checkpoint_every: usize,
     /// The float type of the run's `export/` weights: `"f32"` (default) or `"f16"`, half the
@@ -140,6 +149,7 @@ impl LossWeights {
             ("il", self.il),
             ("il_stop", self.il_stop),
             ("og", self.og),
+            ("distill", self.distill),
         ] {
             if !(w.is_finite() && w >= 0.0) {
                 return Err(format!("{section}.{k} = {w} must be a non-negative number"));
@@ -158,6 +168,7 @@ impl Default for LossWeights {
             il: 1.0,
             il_stop: 1.0,
             og: 1.0,
+            distill: 1.0,
         }
     }
 }
@@ -195,6 +206,7 @@ impl Default for TrainConfig {
             ema_decay: 0.0,
             ema_validate_raw: true,
             init: None,
+            distill_from: Vec::new(),
             checkpoint_every: 200,
             export_precision: Precision::F32,
             eval_episodes: 0,

@@ -179,7 +179,7 @@ pub fn a2c_objective(
         // L_fine adds the critic's error unweighted (its 0.5 is inside the term).
         Term::Critic => 1.0,
         // Imitation and grounding come from the teacher rollout.
-        Term::Il | Term::Og => 0.0,
+        Term::Il | Term::Og | Term::Distill => 0.0,
     })?;
     Some((o, log))
 }

@@ -1,11 +1,11 @@
 //! The training objectives of Sec. 3.4 (docs/DESIGN.md 5) over a finished [`Rollout`]: DAgger's
-//! `L_mode + L_progress + L_corr + L_IL (+ L_OG)` and A2C's
+//! `L_mode + L_progress + L_corr + L_IL (+ L_OG) (+ L_KD)` and A2C's
 //! `L_fine = L_mode + L_progress + L_RL + critic`. Sums over decisions, averaged per episode
 //! (A2C's policy, entropy and critic terms: per decision; A2C's objective is in [`a2c`]).
 
 use crate::config::LossWeights;
 use crate::losses::{
-    correlation_loss, imitation_loss, mode_loss, progress_loss, progress_target,
+    correlation_loss, distillation_loss, imitation_loss, mode_loss, progress_loss, progress_target,
     weighted_imitation_loss,
 };
 use crate::map::STOP_TOKEN;
@@ -32,6 +32,8 @@ pub enum Term {
     Il,
     /// `L_OG`, REVERIE's object grounding.
     Og,
+    /// `L_KD`, distillation from `train.distill_from`'s teachers (not the paper's).
+    Distill,
     /// A2C's policy gradient, `-log pi * advantage` (Eq. 9).
     Rl,
     /// Minus the policy's entropy (the entropy bonus).
@@ -49,6 +51,7 @@ impl Term {
             Term::Corr => "corr",
             Term::Il => "il",
             Term::Og => "og",
+            Term::Distill => "distill",
             Term::Rl => "rl",
             Term::NegEntropy => "neg_entropy",
             Term::Critic => "critic",
@@ -197,6 +200,27 @@ fn grounding_term(
     )
 }
 
+/// `L_KD` of a decision step whose rows carry the teachers' probabilities
+/// ([`DecisionStep::soft`]): each row's cross-entropy against them, summed and divided by
+/// `batch` (as `L_IL`: a mean over the step's rows scaled by `rows / batch`).
+fn distillation_term(
+    d: &DecisionStep,
+    o: &StepOutput,
+    batch: usize,
+    device: &Device,
+) -> Option<Tensor<1>> {
+    if d.soft.is_empty() || d.soft.len() != d.rows.len() {
+        return None;
+    }
+    let [r, n] = o.logits.dims();
+    let mut target = vec![0.0f32; r * n];
+    for (row, soft) in d.soft.iter().enumerate() {
+        target[row * n..row * n + soft.len()].copy_from_slice(soft);
+    }
+    let target = Tensor::<2>::from_data(burn::tensor::TensorData::new(target, [r, n]), device);
+    Some(distillation_loss(o.logits.clone(), target).mul_scalar(1.0 / batch as f32))
+}
+
 /// DAgger's objective (docs/DESIGN.md 5) of one rollout, from the model's outputs `outs` at its
 /// decisions ([`crate::replay`]). `d0`: each episode's start distance.
 pub fn dagger_objective(
@@ -216,6 +240,9 @@ pub fn dagger_objective(
         if let Some(t) = grounding_term(d, o, batch, device) {
             acc.add(Term::Og, t);
         }
+        if let Some(t) = distillation_term(d, o, batch, device) {
+            acc.add(Term::Distill, t);
+        }
     }
     acc.finish(|t| match t {
         Term::Mode => w.mode,
@@ -223,6 +250,7 @@ pub fn dagger_objective(
         Term::Corr => w.corr,
         Term::Il => w.il,
         Term::Og => w.og,
+        Term::Distill => w.distill,
         // DAgger adds no reinforcement terms.
         Term::Rl | Term::NegEntropy | Term::Critic => 0.0,
     })

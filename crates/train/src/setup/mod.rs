@@ -235,14 +235,14 @@ impl Setup {
         if let Some((field, _)) = same.iter().find(|(_, same)| !same) {
             return Err(TrainError::Invalid(format!(
                 "{}: {field} differs from this run's, so its agent reads other inputs and cannot \
-                 join an ensemble with it",
+                 join this run (as an ensemble member or a distillation teacher)",
                 source.display()
             )));
         }
         if a.model.local_layers > 0 || b.model.local_layers > 0 {
             return Err(TrainError::Invalid(format!(
-                "{}: an ensemble of agents with the fine-scale branch (model.local_layers) is \
-                 not supported",
+                "{}: an ensemble of agents, or distillation teachers, with the fine-scale branch \
+                 (model.local_layers) is not supported",
                 source.display()
             )));
         }

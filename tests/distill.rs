@@ -1,0 +1,68 @@
+//! `train.distill_from` on the synthetic world: a student distilled from a trained run logs
+//! `L_KD` at every iteration (its sampled rollout runs from the first), on two workers, and
+//! repeats exactly from its seed; a teacher that is not there, or one that reads other inputs,
+//! is refused by name before the run folder exists.
+
+mod common;
+use common::*;
+use std::path::Path;
+
+/// A tiny config in its own folder `dir/name` that distils from `teachers`.
+fn student_config(dir: &Path, name: &str, teachers: &[&Path]) -> String {
+    let sub = dir.join(name);
+    std::fs::create_dir_all(&sub).unwrap();
+    let list: Vec<String> = teachers.iter().map(|t| format!("{:?}", s(t))).collect();
+    tiny_config(
+        &sub,
+        &format!("workers = 2\ndistill_from = [{}]", list.join(", ")),
+    )
+}
+
+#[test]
+fn a_distilled_run_logs_l_kd_repeats_and_refuses_bad_teachers() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, teacher) = trained_tiny(dir.path());
+    let cfg = student_config(dir.path(), "student", &[&teacher, &teacher]);
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    ok(&["train", "--config", &cfg, "--out", s(&a)]);
+    let log = log_without_time(&a);
+    let iters: Vec<&serde_json::Value> = log.iter().filter(|l| l["loss"].is_object()).collect();
+    assert_eq!(iters.len(), 4, "{log:?}");
+    for l in &iters {
+        let kd = l["loss"]["distill"].as_f64().unwrap_or(f64::NAN);
+        assert!(kd.is_finite() && kd > 0.0, "L_KD is logged: {l}");
+    }
+    ok(&["train", "--config", &cfg, "--out", s(&b)]);
+    assert_eq!(
+        log_without_time(&b),
+        log,
+        "a distilled run repeats from its seed"
+    );
+
+    let missing = dir.path().join("missing.bpk");
+    let cfg = student_config(dir.path(), "missing", &[&missing]);
+    let out = dir.path().join("c");
+    fails(
+        &["train", "--config", &cfg, "--out", s(&out)],
+        &["train.distill_from", "missing.bpk", "no such checkpoint"],
+    );
+    assert!(!out.exists(), "no run folder is left behind");
+
+    // A teacher whose run config reads other inputs (another step budget).
+    let other = dir.path().join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::copy(&teacher, other.join("best.bpk")).unwrap();
+    let conf = std::fs::read_to_string(teacher.with_file_name("config.toml")).unwrap();
+    assert!(conf.contains("max_steps = 6"), "{conf}");
+    std::fs::write(
+        other.join("config.toml"),
+        conf.replace("max_steps = 6", "max_steps = 7"),
+    )
+    .unwrap();
+    let cfg = student_config(dir.path(), "other_inputs", &[&other.join("best.bpk")]);
+    fails(
+        &["train", "--config", &cfg, "--out", s(&out)],
+        &["other/config.toml", "train.max_steps"],
+    );
+    assert!(!out.exists(), "no run folder is left behind");
+}
