@@ -1,7 +1,8 @@
 //! `train.distill_from` on the synthetic world: a student distilled from a trained run logs
 //! `L_KD` at every iteration (its sampled rollout runs from the first), on two workers, and
 //! repeats exactly from its seed; a teacher that is not there, or one that reads other inputs,
-//! is refused by name before the run folder exists.
+//! is refused by name before the run folder exists. On the real data (when present), the
+//! published R2R ensemble distils into one agent.
 
 mod common;
 use common::*;
@@ -65,4 +66,39 @@ fn a_distilled_run_logs_l_kd_repeats_and_refuses_bad_teachers() {
         &["other/config.toml", "train.max_steps"],
     );
     assert!(!out.exists(), "no run folder is left behind");
+}
+
+/// `configs/r2r_match_distill.toml` on the real data (skipped without it): the three published
+/// R2R agents, of two architectures, load as teachers of the deep agent, and two iterations log
+/// a finite `L_KD` beside the expert's `L_IL`.
+#[test]
+fn the_published_r2r_ensemble_distils_into_one_agent_on_real_data() {
+    let Some(data) = data_with_minilm() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/r2r_match_distill.toml");
+    let run = dir.path().join("distill");
+    ok(&[
+        "train",
+        "--config",
+        s(&cfg),
+        "--data-dir",
+        s(&data),
+        "--out",
+        s(&run),
+        "--stop-after",
+        "2",
+    ]);
+    let log = log_without_time(&run);
+    let iters: Vec<&serde_json::Value> = log.iter().filter(|l| l["loss"].is_object()).collect();
+    assert_eq!(iters.len(), 2, "{log:?}");
+    for l in iters {
+        let (kd, il) = (&l["loss"]["distill"], &l["loss"]["il"]);
+        let (kd, il) = (
+            kd.as_f64().unwrap_or(f64::NAN),
+            il.as_f64().unwrap_or(f64::NAN),
+        );
+        assert!(kd.is_finite() && kd > 0.0 && il.is_finite(), "{l}");
+    }
 }
