@@ -407,6 +407,14 @@ for m in "$S1/agent.safetensors,$C" "$S1/agent.safetensors"; do
         --exploit spectral --stop-threshold 0.2 --out "$OUT/seed1/unseen.deep+$(echo "$m" | tr '/,' '_+')"
 done
 
+# The ensemble distilled into one agent (docs/RESULTS.md "Distilling the ensemble into one
+# agent"): the published selection on both splits at the members' settings, every policy
+# (the summary's table).
+DI=checkpoints/published/r2r_match_distill
+"$BIN" eval --config "$DI/run-config.toml" --data-dir "$DATA" --checkpoint "$DI/agent.safetensors" \
+    --split val_seen,val_unseen --exploit all --explore-gate 0.1 --stop-threshold 0.2 \
+    --out "$OUT/distill"
+
 # REVERIE stage 3: the same agent trained on with a moving average of its weights
 # (docs/RESULTS.md "Weight averaging").
 "$BIN" eval --config checkpoints/published/reverie_match_ema/run-config.toml --data-dir "$DATA" \

@@ -221,6 +221,25 @@ fn the_published_r2r_match_deep_s1_checkpoint_reproduces_its_numbers() {
     );
 }
 
+/// `configs/r2r_match_distill.toml`, the three-agent ensemble distilled into the deep agent
+/// (docs/RESULTS.md "Distilling the ensemble into one agent"): its selection, the average at
+/// 3,000, at the members' gate and threshold.
+#[test]
+fn the_published_r2r_match_distill_checkpoint_reproduces_its_numbers() {
+    published_reproduces_with(
+        "checkpoints/published/r2r_match_distill/run-config.toml",
+        "checkpoints/published/r2r_match_distill/agent.safetensors",
+        48,
+        &["--stop-threshold", "0.2", "--explore-gate", "0.1"],
+        &[
+            ("sr", 52.083333333333336),
+            ("spl", 42.98210038144053),
+            ("ndtw", 51.68840853144958),
+            ("tl", 12.252369743927046),
+        ],
+    );
+}
+
 /// The deep agent, its second seed (`checkpoints/published/r2r_match_deep_s1`, the run's
 /// selection) and the chain's agent as one ensemble (docs/RESULTS.md "A second seed"), at the
 /// members' gate and threshold.
