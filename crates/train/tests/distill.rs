@@ -6,35 +6,23 @@
 //! teachers, the mean of what each records alone; and DAgger's `L_KD` is the cross-entropy
 //! against them, by hand.
 
+mod common;
+use common::{options, setup_of, train_episodes};
+
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
 use me_env::batch::BatchEnv;
 use me_model::{Agent, StepOutput};
-use me_train::config::RunConfig;
 use me_train::ensemble::Member;
-use me_train::exploit::ExploitPolicy;
 use me_train::grounding::TokenParts;
 use me_train::language::WordCache;
 use me_train::loading::initial_agent;
 use me_train::objective::dagger_objective;
 use me_train::replay::{replay, Grouping};
-use me_train::rollout::{rollout, Drive, Rollout, RolloutInputs, RolloutOptions};
+use me_train::rollout::{rollout, Drive, Rollout, RolloutInputs};
 use me_train::setup::{EpisodeInfo, Setup};
-use me_train::walk::StopRule;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use std::path::Path;
-
-fn setup() -> Setup {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let mut c = RunConfig::load(&root.join("configs/demo.toml")).unwrap();
-    c.model.tokenizer = root.join("configs/synth_tokenizer.json");
-    c.model.dropout = 0.0;
-    c.data.synth.train_houses = 2;
-    c.data.synth.unseen_houses = 1;
-    c.data.synth.train_paths_per_house = 4;
-    Setup::open(c, &|_| {}).unwrap()
-}
 
 /// A sampled rollout of `agent` over `eps` with `teachers` watching, from a fixed seed.
 fn sampled(
@@ -59,20 +47,7 @@ fn sampled(
         infos,
         spectra: &setup.spectra,
         language: &language,
-        opts: RolloutOptions {
-            drive: Drive::Sample,
-            exploit: ExploitPolicy::None,
-            max_steps: setup.config.train.max_steps,
-            ground: false,
-            names: None,
-            words: None,
-            feature_dropout: 0.0,
-            scorer: setup.scorer(),
-            stop_rule: StopRule::Here,
-            stop_threshold: None,
-            explore_gate: 0.5,
-            travel_cost: 0.0,
-        },
+        opts: options(setup, Drive::Sample),
         device,
     };
     rollout(x, &mut env, &mut ChaCha8Rng::seed_from_u64(4)).unwrap()
@@ -98,7 +73,7 @@ fn host2(t: Tensor<2>) -> (Vec<f32>, usize) {
 
 #[test]
 fn teachers_watch_without_steering_and_record_their_mean_probabilities() {
-    let setup = setup();
+    let setup = setup_of("demo.toml", "synth_tokenizer.json");
     let device = me_model::DeviceKind::Ndarray.device(true);
     let agent = initial_agent(&setup, &device).unwrap();
     let inner = device.clone().without_autodiff();
@@ -106,13 +81,7 @@ fn teachers_watch_without_steering_and_record_their_mean_probabilities() {
     // Another agent of the same architecture, from another initialisation.
     inner.seed(99);
     let other = setup.agent.init(&inner);
-    let eps: Vec<_> = setup
-        .episodes("train")
-        .unwrap()
-        .into_iter()
-        .take(6)
-        .collect();
-    let infos = setup.prepare(&eps).unwrap();
+    let (eps, infos) = train_episodes(&setup, 6);
     let caches = [WordCache::frozen(), WordCache::frozen()];
     let own = Member {
         agent: &forward,

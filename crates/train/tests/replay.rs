@@ -4,6 +4,9 @@
 //! model in one padded call or one call per decision step; with grounding too (the synthetic
 //! SOON task, object tokens with names and the instruction match).
 
+mod common;
+use common::{options, setup_of, train_episodes};
+
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
 use burn::tensor::Tensor;
@@ -11,35 +14,20 @@ use me_env::batch::BatchEnv;
 use me_env::names::{distinct_names, NameEmbeddings};
 use me_env::word_match::{vocabulary, MATCH_PARTS};
 use me_model::Agent;
-use me_train::config::RunConfig;
-use me_train::exploit::ExploitPolicy;
 use me_train::grounding::TokenParts;
 use me_train::language::WordCache;
 use me_train::loading::initial_agent;
 use me_train::objective::{a2c_objective, dagger_objective, A2cSettings};
 use me_train::replay::{replay, Grouping};
-use me_train::rollout::{rollout, Drive, Rollout, RolloutInputs, RolloutOptions};
+use me_train::rollout::{rollout, Drive, Rollout, RolloutInputs};
 use me_train::setup::{EpisodeInfo, Setup};
-use me_train::walk::StopRule;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
-use std::path::Path;
 use std::sync::Arc;
 
 fn setup() -> Setup {
     setup_of("demo.toml", "synth_tokenizer.json")
-}
-
-fn setup_of(config: &str, tokenizer: &str) -> Setup {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let mut c = RunConfig::load(&root.join("configs").join(config)).unwrap();
-    c.model.tokenizer = root.join("configs").join(tokenizer);
-    c.model.dropout = 0.0;
-    c.data.synth.train_houses = 2;
-    c.data.synth.unseen_houses = 1;
-    c.data.synth.train_paths_per_house = 4;
-    Setup::open(c, &|_| {}).unwrap()
 }
 
 /// Every parameter's gradient, flattened, in visiting order.
@@ -167,13 +155,7 @@ fn batched_local_branch_equals_step_by_step_and_the_rollout() {
 fn batched_equals_step_by_step(setup: Setup) {
     let device = me_model::DeviceKind::Ndarray.device(true);
     let agent = initial_agent(&setup, &device).unwrap();
-    let eps: Vec<_> = setup
-        .episodes("train")
-        .unwrap()
-        .into_iter()
-        .take(6)
-        .collect();
-    let infos = setup.prepare(&eps).unwrap();
+    let (eps, infos) = train_episodes(&setup, 6);
     let language = WordCache::off();
     let inner = device.clone().without_autodiff();
     let forward = agent.valid();
@@ -185,26 +167,16 @@ fn batched_equals_step_by_step(setup: Setup) {
         infos: &infos,
         spectra: &setup.spectra,
         language: &language,
-        opts: RolloutOptions {
-            // A sampled rollout of an untrained agent seldom reaches a goal, where `L_OG` has
-            // its labels; with grounding the teacher drives.
-            drive: if setup.grounds() {
+        // A sampled rollout of an untrained agent seldom reaches a goal, where `L_OG` has
+        // its labels; with grounding the teacher drives.
+        opts: options(
+            &setup,
+            if setup.grounds() {
                 Drive::Teacher { detour: 0.2 }
             } else {
                 Drive::Sample
             },
-            exploit: ExploitPolicy::None,
-            max_steps: setup.config.train.max_steps,
-            ground: setup.grounds(),
-            names: setup.names.as_deref(),
-            words: setup.match_words.as_deref(),
-            feature_dropout: 0.0,
-            scorer: setup.scorer(),
-            stop_rule: StopRule::Here,
-            stop_threshold: None,
-            explore_gate: 0.5,
-            travel_cost: 0.0,
-        },
+        ),
         device: &inner,
     };
     let roll = rollout(x, &mut env, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
