@@ -79,17 +79,7 @@ fn the_published_r2r_ensemble_distils_into_one_agent_on_real_data() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/r2r_match_distill.toml");
     let run = dir.path().join("distill");
-    ok(&[
-        "train",
-        "--config",
-        s(&cfg),
-        "--data-dir",
-        s(&data),
-        "--out",
-        s(&run),
-        "--stop-after",
-        "2",
-    ]);
+    train_two_iterations(&cfg, &data, &run);
     let log = log_without_time(&run);
     let iters: Vec<&serde_json::Value> = log.iter().filter(|l| l["loss"].is_object()).collect();
     assert_eq!(iters.len(), 2, "{log:?}");

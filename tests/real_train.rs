@@ -6,23 +6,6 @@
 mod common;
 use common::*;
 
-/// `train` for two iterations of `cfg` into `run`.
-fn train_two_iterations(cfg: &std::path::Path, data: &std::path::Path, run: &std::path::Path) {
-    ok(&[
-        "train",
-        "--config",
-        s(cfg),
-        "--data-dir",
-        s(data),
-        "--out",
-        s(run),
-        "--iters",
-        "2",
-        "--stop-after",
-        "2",
-    ]);
-}
-
 #[test]
 fn r2r_config_trains_and_every_policy_walks_valid_edges() {
     let Some(data) = data_with_minilm() else {

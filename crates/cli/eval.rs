@@ -13,6 +13,7 @@ use me_train::episode_files::split_name;
 use me_train::evaluate::Evaluator;
 use me_train::exploit::ExploitPolicy;
 use me_train::language::WordCache;
+use me_train::members::Members;
 use me_train::trainer::load_agent;
 use me_train::travel::valid_travel_cost;
 use me_train::walk::StopRule;
@@ -168,7 +169,12 @@ pub fn eval_cmd(a: EvalArgs) -> Result<ExitCode> {
     let device = setup.config.model.device.device(false);
     let agent = load_agent(&setup, &device, &a.checkpoint)
         .with_context(|| format!("loading {}", a.checkpoint.display()))?;
-    let members = crate::ensemble::load(&setup, &device, a.ensemble.as_deref())?;
+    let members = Members::load(
+        &setup,
+        &device,
+        &comma_paths(a.ensemble.as_deref()),
+        "--ensemble",
+    )?;
     let ensemble = members.members();
     let out = a
         .out

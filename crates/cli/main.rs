@@ -7,7 +7,6 @@ mod bench_sos;
 mod bench_train;
 mod blindness;
 mod data;
-mod ensemble;
 mod eval;
 mod eval_run;
 mod eval_table;

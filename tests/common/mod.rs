@@ -241,3 +241,20 @@ pub fn exploit_p(records: &[serde_json::Value]) -> Vec<f64> {
         .map(|st| st["p_explore"].as_f64().unwrap())
         .collect()
 }
+
+/// `train` for two iterations of `cfg` into `run`.
+pub fn train_two_iterations(cfg: &std::path::Path, data: &std::path::Path, run: &std::path::Path) {
+    ok(&[
+        "train",
+        "--config",
+        s(cfg),
+        "--data-dir",
+        s(data),
+        "--out",
+        s(run),
+        "--iters",
+        "2",
+        "--stop-after",
+        "2",
+    ]);
+}

@@ -217,7 +217,7 @@ fn distillation_term(
     for (row, soft) in d.soft.iter().enumerate() {
         target[row * n..row * n + soft.len()].copy_from_slice(soft);
     }
-    let target = Tensor::<2>::from_data(burn::tensor::TensorData::new(target, [r, n]), device);
+    let target = floats(target, device).reshape([r, n]);
     Some(distillation_loss(o.logits.clone(), target).mul_scalar(1.0 / batch as f32))
 }
 
